@@ -1,0 +1,19 @@
+# The paper's task scaled by 0.578 to the reach (0.52 m) of the Pelican arm (Kelly, Santibanez &
+# Loria 2005): circle of radius 0.1156 m about (0.184, 0.184) m, starting at x(0) = (0.3676, 0),
+# which is q(0) = (45, 90) deg as on the CICESE arm. The speed is scaled by the same factor.
+# REFERENCE.md gives no friction or torque limits for the Pelican: the preset and the defaults
+# keep the CICESE values, an assumption to replace with the bench's own identification.
+arm:
+  name: pelican
+  preset: pelican
+
+field:
+  center_m: [0.184, 0.184]
+  radius_m: 0.1156
+  speed_mps: 0.0578
+  blend_width_m: 0.01156
+
+plant:
+  coulomb_friction: true
+  encoder_counts_per_rev: [1024000, 655360]
+  initial_q_deg: [45, 90]

@@ -1,0 +1,170 @@
+"""Rigid-body plant of a vertical 2R arm with viscous and Coulomb friction.
+
+Written from the physical parameters (masses, lengths, inertias) in its own Lagrangian form,
+not from the controller's base-parameter model, so that an error in either shows up as a
+disagreement instead of being copied into both.
+
+Integration: classic RK4 over sub-steps, the torque held constant over the whole period (a
+zero-order hold, as a drive's current loop does between two setpoints).
+
+Coulomb friction at zero velocity: the term is Fc sign(qd) with sign(0) = 0, evaluated at every
+RK4 stage. There is no stiction state: a joint whose net torque stays below Fc does not stick
+exactly but chatters about zero velocity with an amplitude of about Fc h / M (h the sub-step),
+a few mrad/s here, whose mean friction balances the applied torque as static friction would.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from vfc_hil.arm import ArmParams
+from vfc_hil.config import Config
+
+State = tuple[float, float, float, float]  # q1, q2, qd1, qd2
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """How the simulated arm differs from an ideal one, and how finely it is integrated."""
+
+    arm: ArmParams
+    coulomb_friction: bool
+    counts_per_rev: tuple[int, int]
+    max_substep_s: float
+    actuation_delay_cycles: int = 0
+
+
+def _sgn(x: float) -> float:
+    return (x > 0.0) - (x < 0.0)
+
+
+class ArmPlant:
+    """The arm's state, advanced in time under a held torque, read back through encoders."""
+
+    def __init__(self, config: PlantConfig, q0: tuple[float, float]) -> None:
+        if config.max_substep_s <= 0.0:
+            raise ValueError("max_substep_s must be positive")
+        if config.actuation_delay_cycles not in (0, 1):
+            raise ValueError("actuation delay is 0 or 1 cycle")
+        a = config.arm
+        self.config = config
+        self._l1 = a.link_length_m[0]
+        lc1, lc2 = a.com_m
+        m1, m2 = a.mass_kg
+        i1, i2 = a.inertia_kgm2
+        g0 = a.gravity_mps2
+        # Lagrangian coefficients of the two-link arm.
+        self._a = m1 * lc1 * lc1 + i1 + m2 * (self._l1 * self._l1 + lc2 * lc2) + i2
+        self._b = m2 * self._l1 * lc2
+        self._d = m2 * lc2 * lc2 + i2
+        self._g1 = g0 * (m1 * lc1 + m2 * self._l1)
+        self._g2 = g0 * m2 * lc2
+        self._fv = a.viscous_friction_nms
+        self._fc = a.coulomb_friction_nm if config.coulomb_friction else (0.0, 0.0)
+        self._counts_per_rad = (
+            config.counts_per_rev[0] / TWO_PI,
+            config.counts_per_rev[1] / TWO_PI,
+        )
+        self.state: State = (q0[0], q0[1], 0.0, 0.0)
+        self.time_s = 0.0
+        self._tau: tuple[float, float] = (0.0, 0.0)
+        self._pending: tuple[float, float] = (0.0, 0.0)
+
+    # --- inputs and outputs ------------------------------------------------------------------
+    def command(self, tau: tuple[float, float]) -> None:
+        """Set the torque to hold; with a one-cycle delay it takes effect one advance later."""
+        if self.config.actuation_delay_cycles:
+            self._tau = self._pending
+            self._pending = tau
+        else:
+            self._tau = tau
+
+    @property
+    def applied_torque(self) -> tuple[float, float]:
+        return self._tau
+
+    def encoder_counts(self) -> tuple[int, int]:
+        """Positions as an incremental encoder reports them: floor to whole counts."""
+        q1, q2, _, _ = self.state
+        return (
+            math.floor(q1 * self._counts_per_rad[0]),
+            math.floor(q2 * self._counts_per_rad[1]),
+        )
+
+    # --- dynamics ----------------------------------------------------------------------------
+    def derivative(self, s: State, tau: tuple[float, float]) -> State:
+        q1, q2, w1, w2 = s
+        c2 = math.cos(q2)
+        h = self._b * math.sin(q2)
+        m11 = self._a + 2.0 * self._b * c2
+        m12 = self._d + self._b * c2
+        m22 = self._d
+        s12 = math.sin(q1 + q2)
+        # Coriolis and centrifugal torques, gravity, friction.
+        r1 = (
+            tau[0]
+            + h * (2.0 * w1 * w2 + w2 * w2)
+            - self._g1 * math.sin(q1)
+            - self._g2 * s12
+            - self._fv[0] * w1
+            - self._fc[0] * _sgn(w1)
+        )
+        r2 = tau[1] - h * w1 * w1 - self._g2 * s12 - self._fv[1] * w2 - self._fc[1] * _sgn(w2)
+        det = m11 * m22 - m12 * m12
+        return (w1, w2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+
+    def advance(self, dt: float) -> None:
+        """Integrate over dt under the held torque, in equal RK4 sub-steps of at most the max."""
+        if dt <= 0.0:
+            return
+        n = max(1, math.ceil(dt / self.config.max_substep_s - 1e-9))
+        h = dt / n
+        tau = self._tau
+        f = self.derivative
+        s = self.state
+        for _ in range(n):
+            k1 = f(s, tau)
+            k2 = f(_axpy(s, 0.5 * h, k1), tau)
+            k3 = f(_axpy(s, 0.5 * h, k2), tau)
+            k4 = f(_axpy(s, h, k3), tau)
+            h6 = h / 6.0
+            s = (
+                s[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+                s[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+                s[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+                s[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            )
+        self.state = s
+        self.time_s += dt
+
+    def energy(self) -> float:
+        """Kinetic plus potential energy (zero with both links hanging down at rest)."""
+        q1, q2, w1, w2 = self.state
+        c2 = math.cos(q2)
+        m11 = self._a + 2.0 * self._b * c2
+        m12 = self._d + self._b * c2
+        kinetic = 0.5 * (m11 * w1 * w1 + 2.0 * m12 * w1 * w2 + self._d * w2 * w2)
+        potential = self._g1 * (1.0 - math.cos(q1)) + self._g2 * (1.0 - math.cos(q1 + q2))
+        return kinetic + potential
+
+
+def _axpy(s: State, a: float, k: State) -> State:
+    return (s[0] + a * k[0], s[1] + a * k[1], s[2] + a * k[2], s[3] + a * k[3])
+
+
+def plant_from_config(cfg: Config) -> ArmPlant:
+    """The simulated arm described by a run configuration, at its initial posture."""
+    p = cfg.plant
+    q1, q2 = p.initial_q_deg
+    return ArmPlant(
+        PlantConfig(
+            arm=cfg.arm.params,
+            coulomb_friction=p.coulomb_friction,
+            counts_per_rev=p.encoder_counts_per_rev,
+            max_substep_s=cfg.loop.period_s / p.substeps,
+            actuation_delay_cycles=p.actuation_delay_cycles,
+        ),
+        (math.radians(q1), math.radians(q2)),
+    )

@@ -1,0 +1,36 @@
+"""Shared fixtures: the repository's configs and a helper that runs `vfc-hil simulate`."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from vfc_hil.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = REPO / "configs"
+
+SimulateFn = Callable[..., dict[str, Any]]
+
+
+@pytest.fixture
+def simulate_cli(tmp_path: Path) -> SimulateFn:
+    """Run `vfc-hil simulate` in-process; return summary.json, asserting the exit code."""
+
+    def run(config: str, *args: str, expect: int = 0, out: str = "run") -> dict[str, Any]:
+        out_dir = tmp_path / out
+        argv = ["simulate", "--config", str(CONFIGS / config), "--out", str(out_dir), *args]
+        if "--figures" in args:
+            argv.remove("--figures")
+        else:
+            argv.append("--no-figures")
+        assert main(argv) == expect
+        summary: dict[str, Any] = json.loads((out_dir / "summary.json").read_text())
+        summary["_run_dir"] = str(out_dir)
+        return summary
+
+    return run

@@ -1,0 +1,129 @@
+"""Closed-loop regressions: the paper's experiment through `vfc-hil simulate`, both controllers.
+
+The bands are those of REFERENCE.md section 6: with uncompensated Coulomb friction the
+steady-state peak |e_C| is about 4.4 mm (the paper measured 4 mm on the real arm); with the
+plant equal to the model it falls to hundredths of a millimetre at 0.100 m/s.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.conftest import SimulateFn
+from vfc_hil.cli import main
+from vfc_hil.samplelog import COLUMNS
+from vfc_hil.summary import SCHEMA
+
+CONTROLLERS = ["inverse_dynamics", "two_loop"]
+TORQUE_LIMITS = (150.0, 15.0)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_paper_experiment_with_coulomb_friction(simulate_cli: SimulateFn, controller) -> None:
+    s = simulate_cli("arm.yaml", "--controller", controller)
+    e = s["contour_error_m"]
+    assert s["outcome"] == "completed" and s["stop_reason"] is None
+    assert e["initial"] == pytest.approx(-0.25, abs=1e-6)
+    assert 0.003 <= e["peak_abs_ss"] <= 0.006
+    assert s["settling_time_s"] < 3.5
+    assert 0.095 < s["speed_mps"]["mean_ss"] < 0.105
+    tau1, tau2 = s["torque_nm"]["peak_abs"]
+    assert tau1 < TORQUE_LIMITS[0] and tau2 < TORQUE_LIMITS[1]
+    assert 40.0 < tau1 < 55.0 and 3.0 < tau2 < 5.0  # REFERENCE.md: about 46 and 4 N m
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_ideal_plant_follows_the_circle_exactly(simulate_cli: SimulateFn, controller) -> None:
+    s = simulate_cli("ideal.yaml", "--controller", controller)
+    assert s["contour_error_m"]["peak_abs_ss"] < 1e-4
+    assert s["speed_mps"]["mean_ss"] == pytest.approx(0.1, rel=0.01)
+
+
+def test_summary_json_has_the_documented_keys(simulate_cli: SimulateFn) -> None:
+    s = simulate_cli("arm.yaml", "--duration", "2", "--set", "run.steady_state_from_s=1")
+    assert s["schema"] == SCHEMA
+    assert (s["command"], s["mode"], s["controller"]) == ("simulate", "offline", "inverse_dynamics")
+    assert s["period_s"] == 0.0025
+    assert s["cycles"] == 800
+    assert s["duration_s"] == pytest.approx(2.0)
+    assert s["steady_state_from_s"] == 1.0
+    assert set(s["contour_error_m"]) == {"initial", "peak_abs_ss", "rms_ss", "final"}
+    assert set(s["speed_mps"]) == {"mean_ss", "min_ss", "max_ss"}
+    assert len(s["torque_nm"]["peak_abs"]) == 2
+    assert s["field"]["kind"] == "circle"
+
+
+def test_sample_log_reads_with_numpy_and_pandas(simulate_cli: SimulateFn) -> None:
+    s = simulate_cli("arm.yaml", "--duration", "1", "--set", "run.steady_state_from_s=0.5")
+    path = Path(s["_run_dir"]) / "samples.csv"
+    table = np.loadtxt(path, delimiter=",", skiprows=1)
+    frame = pd.read_csv(path)
+    assert table.shape == (400, len(COLUMNS))
+    assert tuple(frame.columns) == COLUMNS
+    np.testing.assert_array_equal(frame.to_numpy(), table)
+    np.testing.assert_allclose(frame["t"], np.arange(400) * 0.0025, atol=1e-12)
+    np.testing.assert_allclose(np.hypot(frame["xd1"], frame["xd2"]), frame["speed"])
+    assert frame["e_c"].iloc[0] == s["contour_error_m"]["initial"]
+
+
+def test_simulation_is_deterministic(simulate_cli: SimulateFn) -> None:
+    args = ("--duration", "1", "--set", "run.steady_state_from_s=0.5")
+    a = simulate_cli("arm.yaml", *args, out="a")
+    b = simulate_cli("arm.yaml", *args, out="b")
+    text = [(Path(r["_run_dir"]) / "samples.csv").read_bytes() for r in (a, b)]
+    assert text[0] == text[1]
+
+
+def test_run_directory_repeats_itself(simulate_cli: SimulateFn, tmp_path: Path) -> None:
+    """config.yaml in the run directory is the resolved configuration: it reruns the same run."""
+    args = ("--duration", "1", "--controller", "two_loop", "--set", "run.steady_state_from_s=0.5")
+    first = Path(simulate_cli("arm.yaml", *args)["_run_dir"])
+    again = tmp_path / "again"
+    assert (
+        main(["simulate", "-c", str(first / "config.yaml"), "--out", str(again), "--no-figures"])
+        == 0
+    )
+    assert (again / "samples.csv").read_bytes() == (first / "samples.csv").read_bytes()
+
+
+def test_singular_start_stops_safely_with_exit_3(simulate_cli: SimulateFn, capsys) -> None:
+    """Arm stretched out (q2 = 0): J is singular; the run stops, says why and exits 3."""
+    s = simulate_cli("arm.yaml", "--set", "plant.initial_q_deg=[45,0]", expect=3)
+    assert s["outcome"] == "stopped"
+    assert "singular" in s["stop_reason"]
+    assert s["cycles"] == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("vfc-hil: stopped:") and "singular" in err[0]
+
+
+def test_figures_and_overlay_report(simulate_cli: SimulateFn, tmp_path: Path, capsys) -> None:
+    args = ("--duration", "1", "--set", "run.steady_state_from_s=0.5", "--figures")
+    a = Path(simulate_cli("arm.yaml", *args, out="id")["_run_dir"])
+    b = Path(simulate_cli("arm.yaml", *args, "--controller", "two_loop", out="tl")["_run_dir"])
+    names = {"contour_error.png", "path.png", "speed.png", "torques.png"}
+    assert names <= {p.name for p in a.iterdir()}
+    capsys.readouterr()
+    assert main(["report", str(a), str(b), "--out", str(tmp_path / "cmp")]) == 0
+    printed = capsys.readouterr().out.split()
+    assert {Path(p).name for p in printed} == names
+    assert all(Path(p).read_bytes().startswith(b"\x89PNG") for p in printed)
+
+
+def test_report_on_a_missing_run_is_a_usage_error(tmp_path: Path, capsys) -> None:
+    assert main(["report", str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"vfc-hil: error: {tmp_path / 'nope'}: not a run directory"]
+    (tmp_path / "empty").mkdir()
+    assert main(["report", str(tmp_path / "empty")]) == 2
+    assert "samples.csv" in capsys.readouterr().err
+
+
+def test_summary_is_valid_json_with_no_nan(simulate_cli: SimulateFn) -> None:
+    s = simulate_cli("arm.yaml", "--duration", "1", "--set", "run.steady_state_from_s=0.5")
+    text = (Path(s["_run_dir"]) / "summary.json").read_text()
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))

@@ -1,0 +1,44 @@
+"""Turn a validated `Config` into the objects a run needs: model, field, controller."""
+
+from __future__ import annotations
+
+from .config import Config
+from .controllers import (
+    Controller,
+    ControllerSetup,
+    InverseDynamicsGains,
+    InverseDynamicsVFC,
+    TwoLoopGains,
+    TwoLoopVFC,
+)
+from .fields import CircleField, VelocityField
+from .model import ArmModel
+
+
+def build_field(cfg: Config) -> VelocityField:
+    f = cfg.field
+    return CircleField(
+        center=f.center_m,
+        radius=f.radius_m,
+        speed=f.speed_mps,
+        delta=f.blend_width_m,
+        clockwise=f.direction == "cw",
+    )
+
+
+def build_controller(cfg: Config, field: VelocityField | None = None) -> Controller:
+    """The controller named by `controller.kind`, with its gains, limits and encoder scale."""
+    c = cfg.controller
+    setup = ControllerSetup(
+        model=ArmModel(cfg.arm.params),
+        field=field if field is not None else build_field(cfg),
+        period_s=cfg.loop.period_s,
+        counts_per_rev=cfg.plant.encoder_counts_per_rev,
+        torque_limit_nm=cfg.limits.torque_nm,
+        compensate_viscous=c.friction_compensation == "viscous",
+    )
+    if c.kind == "inverse_dynamics":
+        g = c.inverse_dynamics
+        return InverseDynamicsVFC(setup, InverseDynamicsGains(kp=g.kp, kv=g.kv))
+    t = c.two_loop
+    return TwoLoopVFC(setup, TwoLoopGains(kp=t.kp, kv=t.kv, k=t.k))

@@ -1,0 +1,208 @@
+"""The `vfc-hil` command line.
+
+Exit codes: 0 the run completed; 2 a usage or configuration error (one line on stderr, never a
+traceback); 3 the loop stopped safely on a fault; 130 interrupted. Anything else is a bug.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .config import CONTROLLER_KINDS, Config, ConfigError, load_config
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_STOPPED = 3
+EXIT_INTERRUPTED = 130
+
+OUTCOME_EXIT = {"completed": EXIT_OK, "stopped": EXIT_STOPPED, "interrupted": EXIT_INTERRUPTED}
+PROGRESS_SECONDS = 10.0  # simulated seconds between progress lines on a terminal
+
+
+class UsageError(Exception):
+    """A mistake on the command line, reported in one line with exit code 2."""
+
+
+def _add_config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config",
+        "-c",
+        metavar="FILE",
+        type=Path,
+        help="YAML configuration laid over the packaged defaults (default: the defaults alone, "
+        "which are the paper's experiment)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="KEY.PATH=VALUE",
+        action="append",
+        default=[],
+        help="override one configuration key, e.g. --set controller.kind=two_loop "
+        "--set plant.initial_q_deg=[40,95]; repeatable",
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="vfc-hil",
+        description="Velocity field control of robot arms (Moreno & Kelly 2002): simulation, "
+        "hardware-in-the-loop runs over CAN, figures.",
+        epilog="Exit codes: 0 completed, 2 usage or configuration error, 3 safe stop on a "
+        "fault, 130 interrupted.",
+    )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    sim = sub.add_parser(
+        "simulate",
+        help="controller and simulated arm in one deterministic loop, no bus",
+        description="Run the controller against the simulated arm in one deterministic closed "
+        "loop (no CAN, no clock) and write a run directory: samples.csv, summary.json, "
+        "config.yaml and the figures.",
+    )
+    _add_config_args(sim)
+    sim.add_argument(
+        "--controller", choices=CONTROLLER_KINDS, help="override controller.kind from the config"
+    )
+    sim.add_argument(
+        "--duration", type=float, metavar="S", help="override run.duration_s (seconds)"
+    )
+    sim.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="run directory to write (default: a new one under run.out_dir)",
+    )
+    sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+    rep = sub.add_parser(
+        "report",
+        help="plot one run, or overlay several on shared axes",
+        description="Write the figures of a run directory into it (contour error, tip path, "
+        "tip speed, joint torques). With several run directories, overlay them on shared axes "
+        "in --out.",
+    )
+    rep.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    rep.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="where an overlay goes (default: 'comparison' beside the first run)",
+    )
+    return p
+
+
+def _load(args: argparse.Namespace, extra: Sequence[str] = ()) -> Config:
+    return load_config(args.config, [*args.overrides, *extra])
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .offline import simulate
+    from .rundir import create_run_dir
+    from .samplelog import FILENAME as SAMPLES_FILE
+    from .samplelog import COLUMNS, LogReadError, SampleLog, read_samples
+    from .summary import describe, summarize, write_summary
+
+    extra = []
+    if args.controller:
+        extra.append(f"controller.kind={args.controller}")
+    if args.duration is not None:
+        extra.append(f"run.duration_s={args.duration!r}")
+    cfg = _load(args, extra)
+    kind = cfg.controller.kind
+    run_dir = create_run_dir(cfg, args.out, kind)
+    cycles_per_progress = round(PROGRESS_SECONDS / cfg.loop.period_s)
+    show_progress = sys.stderr.isatty()
+
+    def progress(done: int, total: int) -> None:
+        print(f"\r  {done}/{total} cycles", end="", file=sys.stderr, flush=True)
+
+    started = time.perf_counter()
+    with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
+        result = simulate(
+            cfg,
+            log,
+            progress if show_progress else None,
+            cycles_per_progress,
+        )
+    wall = time.perf_counter() - started
+    if show_progress:
+        print("\r", end="", file=sys.stderr)
+    try:
+        samples = read_samples(run_dir / SAMPLES_FILE)
+    except LogReadError:  # stopped before the first sample
+        samples = {name: np.empty(0) for name in COLUMNS}
+    summary = summarize(
+        samples,
+        command="simulate",
+        mode="offline",
+        controller=kind,
+        period_s=cfg.loop.period_s,
+        steady_state_from_s=cfg.run.steady_state_from_s,
+        settle_band_m=cfg.run.settle_band_m,
+        outcome=result.outcome,
+        stop_reason=result.stop_reason,
+        extra={"arm": cfg.arm.name, "field": _field_description(cfg), "wall_s": wall},
+    )
+    write_summary(run_dir, summary)
+    if not args.no_figures and summary["cycles"] > 0:
+        from .figures import write_figures
+
+        write_figures(run_dir)
+    print(describe(summary, run_dir))
+    if result.stop_reason:
+        print(f"vfc-hil: stopped: {result.stop_reason}", file=sys.stderr)
+    return OUTCOME_EXIT[result.outcome]
+
+
+def _field_description(cfg: Config) -> dict[str, Any]:
+    from .build import build_field
+
+    return build_field(cfg).describe()
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .figures import FigureError, write_figures, write_overlay
+
+    for run in args.runs:
+        if not run.is_dir():
+            raise UsageError(f"{run}: not a run directory")
+    try:
+        if len(args.runs) == 1:
+            paths = write_figures(args.runs[0])
+        else:
+            out = args.out if args.out is not None else args.runs[0].parent / "comparison"
+            paths = write_overlay(args.runs, out)
+    except FigureError as exc:
+        raise UsageError(str(exc)) from None
+    for path in paths:
+        print(path)
+    return EXIT_OK
+
+
+COMMANDS = {"simulate": _cmd_simulate, "report": _cmd_report}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except (ConfigError, UsageError) as exc:
+        print(f"vfc-hil: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("vfc-hil: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,420 @@
+"""Configuration: YAML laid over the packaged defaults, checked into typed, frozen objects.
+
+Every mistake becomes a `ConfigError` naming the source (file or ``--set``), the key path and
+what is wrong, so that the command line can print one line and exit 2 instead of a traceback.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import types
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal, NewType, Union, get_args, get_origin, get_type_hints
+
+import yaml
+
+from .arm import PRESETS, ArmParams
+from .model import Mat2
+
+Pair = tuple[float, float]
+IntPair = tuple[int, int]
+# A gain: written as a diagonal pair or a full 2x2 list, held row-major.
+GainMatrix = NewType("GainMatrix", Mat2)
+
+DEFAULTS_RESOURCE = "defaults.yaml"
+
+
+class ConfigError(Exception):
+    """A configuration mistake, worded for the user: ``source: key.path: what is wrong``."""
+
+    def __init__(self, source: str, path: str, message: str) -> None:
+        self.source = source
+        self.path = path
+        self.message = message
+        super().__init__(": ".join(p for p in (source, path, message) if p))
+
+
+# --- constraints, attached to fields as metadata ---------------------------------------------
+Check = Callable[[Any], str | None]
+
+
+def _positive(v: Any) -> str | None:
+    values = v if isinstance(v, tuple) else (v,)
+    return None if all(x > 0 for x in values) else "must be > 0"
+
+
+def _non_negative(v: Any) -> str | None:
+    return None if v >= 0 else "must be >= 0"
+
+
+def _positive_definite(m: Mat2) -> str | None:
+    a, b, c, d = m
+    if b != c:
+        return f"gain matrix must be symmetric, got [[{a:g}, {b:g}], [{c:g}, {d:g}]]"
+    # Eigenvalues of a symmetric 2x2 matrix in closed form.
+    mean = 0.5 * (a + d)
+    radius = math.hypot(0.5 * (a - d), b)
+    low, high = mean - radius, mean + radius
+    if low <= 0.0:
+        return f"gain matrix must be positive definite, eigenvalues are {low:g} and {high:g}"
+    return None
+
+
+def checks(*fns: Check) -> dict[str, tuple[Check, ...]]:
+    """Field metadata: the constraints a value must meet beyond its type."""
+    return {"checks": fns}
+
+
+# --- the schema ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FieldConfig:
+    kind: Literal["circle"]
+    center_m: Pair
+    radius_m: float = field(metadata=checks(_positive))
+    speed_mps: float = field(metadata=checks(_positive))
+    blend_width_m: float = field(metadata=checks(_positive))
+    direction: Literal["ccw", "cw"]
+
+
+@dataclass(frozen=True)
+class InverseDynamicsGainsConfig:
+    kp: GainMatrix = field(metadata=checks(_positive_definite))
+    kv: GainMatrix = field(metadata=checks(_positive_definite))
+
+
+@dataclass(frozen=True)
+class TwoLoopGainsConfig:
+    kp: GainMatrix = field(metadata=checks(_positive_definite))
+    kv: GainMatrix = field(metadata=checks(_positive_definite))
+    k: GainMatrix = field(metadata=checks(_positive_definite))
+
+
+ControllerKind = Literal["inverse_dynamics", "two_loop"]
+CONTROLLER_KINDS: tuple[str, ...] = get_args(ControllerKind)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    kind: ControllerKind
+    friction_compensation: Literal["viscous", "none"]
+    inverse_dynamics: InverseDynamicsGainsConfig
+    two_loop: TwoLoopGainsConfig
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    period_s: float = field(metadata=checks(_positive))
+
+
+@dataclass(frozen=True)
+class PlantSection:
+    coulomb_friction: bool
+    encoder_counts_per_rev: IntPair = field(metadata=checks(_positive))
+    initial_q_deg: Pair
+    substeps: int = field(metadata=checks(_positive))
+    actuation_delay_cycles: Literal[0, 1]
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    torque_nm: Pair = field(metadata=checks(_positive))
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    duration_s: float = field(metadata=checks(_positive))
+    steady_state_from_s: float = field(metadata=checks(_non_negative))
+    settle_band_m: float = field(metadata=checks(_positive))
+    log_chunk_rows: int = field(metadata=checks(_positive))
+    out_dir: str
+
+
+@dataclass(frozen=True)
+class ArmSection:
+    name: str
+    params: ArmParams
+
+
+@dataclass(frozen=True)
+class Config:
+    arm: ArmSection
+    field: FieldConfig
+    controller: ControllerConfig
+    loop: LoopConfig
+    plant: PlantSection
+    limits: LimitsConfig
+    run: RunConfig
+    source: str = "defaults"
+
+    @property
+    def cycles(self) -> int:
+        """Number of control cycles in a run of `run.duration_s`."""
+        return round(self.run.duration_s / self.loop.period_s)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, as written beside a run so that it can be repeated."""
+        data = _plain(dataclasses.asdict(self))
+        assert isinstance(data, dict)
+        arm = data.pop("arm")
+        data.pop("source")
+        for gains in (data["controller"]["inverse_dynamics"], data["controller"]["two_loop"]):
+            for key, (a, b, c, d) in gains.items():
+                gains[key] = [[a, b], [c, d]]
+        return {"arm": {"name": arm["name"], "preset": None, **arm["params"]}, **data}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    return v
+
+
+# --- loading ------------------------------------------------------------------------------
+def load_defaults() -> dict[str, Any]:
+    text = resources.files(__package__).joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
+    data = yaml.safe_load(text)
+    assert isinstance(data, dict)
+    return data
+
+
+def load_config(path: str | Path | None, overrides: Iterable[str] = ()) -> Config:
+    """Read `path` (None: the defaults alone), apply ``key.path=value`` overrides, validate."""
+    data = load_defaults()
+    source = "defaults"
+    if path is not None:
+        source = str(path)
+        _merge(data, _read_yaml(Path(path)), source, "")
+    set_paths: list[str] = []
+    for item in overrides:
+        key, value = _parse_override(item)
+        _set_path(data, key, value)
+        set_paths.append(key)
+    return _build(data, source, set_paths)
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(path), "", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), "", f"cannot read: {exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except Exception as exc:  # not only YAMLError: `2020-13-45` raises ValueError
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or (str(exc).splitlines() or [repr(exc)])[0]
+        raise ConfigError(str(path), "", f"{where}invalid YAML: {problem}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "", "the top level must be a mapping of sections")
+    return data
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any], source: str, prefix: str) -> None:
+    """Lay `over` onto `base` in place; mappings merge key by key, anything else replaces."""
+    for key, value in over.items():
+        path = f"{prefix}{key}"
+        if key not in base and not (prefix == "arm." or path == "arm"):
+            raise ConfigError(source, path, "unknown key")
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _merge(base[key], value, source, path + ".")
+        else:
+            base[key] = copy.deepcopy(value)
+
+
+def _parse_override(item: str) -> tuple[str, Any]:
+    key, sep, raw = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError("--set", item, "expected key.path=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except Exception:
+        raise ConfigError("--set", key, f"cannot parse value {raw!r}") from None
+    return key, value
+
+
+def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node: Any = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part) if isinstance(node, dict) else None
+        if not isinstance(child, dict):
+            raise ConfigError("--set", ".".join(parts[: i + 1]), "unknown section")
+        node = child
+    if parts[-1] not in node and parts[0] != "arm":
+        raise ConfigError("--set", key, "unknown key")
+    node[parts[-1]] = value
+
+
+def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
+    def where(path: str) -> str:
+        hit = any(
+            path == p or path.startswith(p + ".") or p.startswith(path + ".") for p in set_paths
+        )
+        return "--set" if hit else source
+
+    parsed: dict[str, Any] = {"source": source}
+    hints = get_type_hints(Config)
+    for f in dataclasses.fields(Config):
+        if f.name == "source":
+            continue
+        section = data.get(f.name)
+        if f.name == "arm":
+            parsed["arm"] = _build_arm(section, where)
+        else:
+            parsed[f.name] = _convert(hints[f.name], section, f.name, where, ())
+    cfg = Config(**parsed)
+    if cfg.run.steady_state_from_s >= cfg.run.duration_s:
+        path = "run.steady_state_from_s"
+        raise ConfigError(
+            where(path),
+            path,
+            f"({cfg.run.steady_state_from_s:g} s) must be less than run.duration_s "
+            f"({cfg.run.duration_s:g} s)",
+        )
+    return cfg
+
+
+def _build_arm(section: Any, where: Callable[[str], str]) -> ArmSection:
+    if not isinstance(section, dict):
+        raise ConfigError(where("arm"), "arm", "must be a mapping")
+    section = dict(section)
+    name = section.pop("name", None)
+    preset = section.pop("preset", None)
+    if not isinstance(name, str) or not name:
+        raise ConfigError(where("arm.name"), "arm.name", "must be a non-empty string")
+    hints = get_type_hints(ArmParams)
+    known = [f.name for f in dataclasses.fields(ArmParams)]
+    for key in section:
+        if key not in known:
+            raise ConfigError(where(f"arm.{key}"), f"arm.{key}", "unknown key")
+    values: dict[str, Any] = {}
+    if preset is not None:
+        if not isinstance(preset, str) or preset not in PRESETS:
+            choices = ", ".join(sorted(PRESETS))
+            raise ConfigError(
+                where("arm.preset"), "arm.preset", f"unknown preset {preset!r} (one of: {choices})"
+            )
+        values = dataclasses.asdict(PRESETS[preset])
+    for key in known:
+        path = f"arm.{key}"
+        if key in section:
+            checks = (
+                (_positive,)
+                if key != "coulomb_friction_nm" and key != "viscous_friction_nms"
+                else (_non_negative_pair,)
+            )
+            values[key] = _convert(hints[key], section[key], path, where, checks)
+        elif key not in values:
+            raise ConfigError(where(path), path, "missing (no preset to take it from)")
+    return ArmSection(name=name, params=ArmParams(**values))
+
+
+def _non_negative_pair(v: Any) -> str | None:
+    return None if all(x >= 0 for x in v) else "must be >= 0"
+
+
+def _convert(
+    tp: Any, value: Any, path: str, where: Callable[[str], str], checks: tuple[Check, ...]
+) -> Any:
+    """Check `value` against the annotation `tp` and convert it; raise ConfigError on mismatch."""
+
+    def fail(message: str) -> ConfigError:
+        return ConfigError(where(path), path, message)
+
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        if not isinstance(value, dict):
+            raise fail("must be a mapping")
+        hints = get_type_hints(tp)
+        names = [f.name for f in dataclasses.fields(tp)]
+        for key in value:
+            if key not in names:
+                raise ConfigError(where(f"{path}.{key}"), f"{path}.{key}", "unknown key")
+        kwargs = {}
+        for f in dataclasses.fields(tp):
+            sub = f"{path}.{f.name}"
+            if f.name not in value or value[f.name] is None:
+                raise ConfigError(where(sub), sub, "missing")
+            kwargs[f.name] = _convert(
+                hints[f.name], value[f.name], sub, where, f.metadata.get("checks", ())
+            )
+        return tp(**kwargs)
+
+    result = _convert_leaf(tp, value, fail)
+    for check in checks:
+        problem = check(result)
+        if problem:
+            raise fail(problem)
+    return result
+
+
+def _convert_leaf(tp: Any, value: Any, fail: Callable[[str], ConfigError]) -> Any:
+    origin = get_origin(tp)
+    if tp is GainMatrix:
+        return _gain_matrix(value, fail)
+    if origin is Literal:
+        choices = get_args(tp)
+        if value not in choices or isinstance(value, bool) != any(
+            isinstance(c, bool) for c in choices
+        ):
+            raise fail(f"must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+        return value
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list) or len(value) != len(args):
+            raise fail(f"must be a list of {len(args)} numbers, got {value!r}")
+        return tuple(_convert_leaf(a, v, fail) for a, v in zip(args, value, strict=True))
+    if origin in (Union, types.UnionType):
+        raise TypeError(f"unsupported annotation {tp}")
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise fail(f"must be true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail(f"must be an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise fail(f"must be a number, got {value!r}")
+        if not _finite(value):
+            raise fail(f"must be finite, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise fail(f"must be a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {tp}")
+
+
+def _finite(x: float) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
+def _gain_matrix(value: Any, fail: Callable[[str], ConfigError]) -> GainMatrix:
+    def num(x: Any) -> float:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
+            raise fail(f"gain entries must be finite numbers, got {x!r}")
+        return float(x)
+
+    if isinstance(value, list) and len(value) == 2:
+        if all(isinstance(r, list) and len(r) == 2 for r in value):
+            rows = (num(value[0][0]), num(value[0][1]), num(value[1][0]), num(value[1][1]))
+            return GainMatrix(rows)
+        if not any(isinstance(r, list) for r in value):
+            return GainMatrix((num(value[0]), 0.0, 0.0, num(value[1])))
+    raise fail(f"must be a diagonal [a, b] or a 2x2 matrix [[a, b], [c, d]], got {value!r}")
