@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vfc_hil.arm import CICESE, PELICAN, ArmParams
-from vfc_hil.model import ArmModel, SingularJacobianError, inv2, mul2, pinv
+from vfc_hil.model import ArmModel, SingularJacobianError, inv2, mul2, mulv2, pinv
 
 EPS = 1e-6
 RNG = np.random.default_rng(20021)
@@ -121,3 +121,15 @@ def test_singular_jacobian_is_an_error_not_a_nan() -> None:
         inv2(j)
     with pytest.raises(SingularJacobianError):
         pinv(np.array([[1.0, 2.0], [2.0, 4.0]]))
+
+
+@pytest.mark.parametrize(("q", "qd"), list(zip(POSTURES, VELOCITIES, strict=True)))
+def test_fused_terms_equal_the_separate_methods(model: ArmModel, q, qd) -> None:
+    """The controller's hot path uses `terms`; it must be the same model as the methods."""
+    t = model.terms(*q, *qd)
+    assert t.x == pytest.approx(model.forward(*q), rel=1e-14)
+    assert t.jac == pytest.approx(model.jacobian(*q), rel=1e-14)
+    assert t.jac_dot == pytest.approx(model.jacobian_dot(*q, *qd), rel=1e-14)
+    assert t.mass == pytest.approx(model.mass_matrix(q[1]), rel=1e-14)
+    assert t.coriolis_qd == pytest.approx(mulv2(model.coriolis(q[1], *qd), qd), rel=1e-12)
+    assert t.gravity == pytest.approx(model.gravity(*q), rel=1e-14)

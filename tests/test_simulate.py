@@ -27,14 +27,17 @@ TORQUE_LIMITS = (150.0, 15.0)
 def test_paper_experiment_with_coulomb_friction(simulate_cli: SimulateFn, controller) -> None:
     s = simulate_cli("arm.yaml", "--controller", controller)
     e = s["contour_error_m"]
-    assert s["outcome"] == "completed" and s["stop_reason"] is None
+    assert s["outcome"] == "completed"
+    assert s["stop_reason"] is None
     assert e["initial"] == pytest.approx(-0.25, abs=1e-6)
     assert 0.003 <= e["peak_abs_ss"] <= 0.006
     assert s["settling_time_s"] < 3.5
     assert 0.095 < s["speed_mps"]["mean_ss"] < 0.105
     tau1, tau2 = s["torque_nm"]["peak_abs"]
-    assert tau1 < TORQUE_LIMITS[0] and tau2 < TORQUE_LIMITS[1]
-    assert 40.0 < tau1 < 55.0 and 3.0 < tau2 < 5.0  # REFERENCE.md: about 46 and 4 N m
+    assert tau1 < TORQUE_LIMITS[0]
+    assert tau2 < TORQUE_LIMITS[1]
+    assert 40.0 < tau1 < 55.0  # REFERENCE.md: about 46 N m
+    assert 3.0 < tau2 < 5.0  # and 4 N m
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
@@ -98,7 +101,9 @@ def test_singular_start_stops_safely_with_exit_3(simulate_cli: SimulateFn, capsy
     assert "singular" in s["stop_reason"]
     assert s["cycles"] == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("vfc-hil: stopped:") and "singular" in err[0]
+    assert len(err) == 1
+    assert err[0].startswith("vfc-hil: stopped:")
+    assert "singular" in err[0]
 
 
 def test_figures_and_overlay_report(simulate_cli: SimulateFn, tmp_path: Path, capsys) -> None:

@@ -7,6 +7,7 @@ traceback); 3 the loop stopped safely on a fault; 130 interrupted. Anything else
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -108,8 +109,8 @@ def _load(args: argparse.Namespace, extra: Sequence[str] = ()) -> Config:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .offline import simulate
     from .rundir import create_run_dir
-    from .samplelog import FILENAME as SAMPLES_FILE
     from .samplelog import COLUMNS, LogReadError, SampleLog, read_samples
+    from .samplelog import FILENAME as SAMPLES_FILE
     from .summary import describe, summarize, write_summary
 
     extra = []
@@ -202,6 +203,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vfc-hil: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # stdout closed early (`| head`): the run's files are complete
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
 
 
 if __name__ == "__main__":

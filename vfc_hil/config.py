@@ -149,7 +149,7 @@ class Config:
     plant: PlantSection
     limits: LimitsConfig
     run: RunConfig
-    source: str = "defaults"
+    source: str = dataclasses.field(default="defaults", compare=False)
 
     @property
     def cycles(self) -> int:
@@ -254,7 +254,10 @@ def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
         node = child
     if parts[-1] not in node and parts[0] != "arm":
         raise ConfigError("--set", key, "unknown key")
-    node[parts[-1]] = value
+    if isinstance(value, dict) and isinstance(node.get(parts[-1]), dict):
+        _merge(node[parts[-1]], value, "--set", key + ".")
+    else:
+        node[parts[-1]] = value
 
 
 def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
@@ -278,7 +281,7 @@ def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
     if cfg.run.steady_state_from_s >= cfg.run.duration_s:
         path = "run.steady_state_from_s"
         raise ConfigError(
-            where(path),
+            where(path) if where(path) != source else where("run.duration_s"),
             path,
             f"({cfg.run.steady_state_from_s:g} s) must be less than run.duration_s "
             f"({cfg.run.duration_s:g} s)",
@@ -292,6 +295,8 @@ def _build_arm(section: Any, where: Callable[[str], str]) -> ArmSection:
     section = dict(section)
     name = section.pop("name", None)
     preset = section.pop("preset", None)
+    if name is None:  # the arm is named after its preset unless named
+        name = preset if isinstance(preset, str) else "arm"
     if not isinstance(name, str) or not name:
         raise ConfigError(where("arm.name"), "arm.name", "must be a non-empty string")
     hints = get_type_hints(ArmParams)
@@ -317,7 +322,8 @@ def _build_arm(section: Any, where: Callable[[str], str]) -> ArmSection:
             )
             values[key] = _convert(hints[key], section[key], path, where, checks)
         elif key not in values:
-            raise ConfigError(where(path), path, "missing (no preset to take it from)")
+            # Missing because of the preset chosen, in the file or by --set.
+            raise ConfigError(where("arm.preset"), path, "missing (no preset to take it from)")
     return ArmSection(name=name, params=ArmParams(**values))
 
 
@@ -365,9 +371,7 @@ def _convert_leaf(tp: Any, value: Any, fail: Callable[[str], ConfigError]) -> An
         return _gain_matrix(value, fail)
     if origin is Literal:
         choices = get_args(tp)
-        if value not in choices or isinstance(value, bool) != any(
-            isinstance(c, bool) for c in choices
-        ):
+        if not any(value == c and type(value) is type(c) for c in choices):
             raise fail(f"must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
         return value
     if origin is tuple:

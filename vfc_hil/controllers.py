@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from .fields import VelocityField
-from .model import ArmModel, Mat2, Vec2, inv2, mulv2
+from .model import ArmModel, Mat2, Vec2, inv2
 
 TWO_PI = 2.0 * math.pi
 
@@ -91,22 +91,18 @@ class _VelocityFieldController:
             qd2 = (q2 - prev[1]) / t
         self._q_prev = (q1, q2)
 
-        x = m.forward(q1, q2)
-        jac = m.jacobian(q1, q2)
+        x, jac, jdot, mm, cq, g = m.terms(q1, q2, qd1, qd2)
         jinv = inv2(jac)
-        jdot = m.jacobian_dot(q1, q2, qd1, qd2)
-        xd = mulv2(jac, (qd1, qd2))
+        xd = (jac[0] * qd1 + jac[1] * qd2, jac[2] * qd1 + jac[3] * qd2)
         v, dvdx = self.field.evaluate(x[0], x[1])
         ev = (v[0] - xd[0], v[1] - xd[1])
 
-        u = self._law(jinv, jdot, dvdx, (qd1, qd2), xd, v, ev)
+        u1, u2 = self._law(jinv, jdot, dvdx, qd1, qd2, xd, v, ev)
 
         # tau = M u + C qd + g + Fv qd
-        mm = m.mass_matrix(q2)
-        cq = mulv2(m.coriolis(q2, qd1, qd2), (qd1, qd2))
-        g = m.gravity(q1, q2)
-        tau1 = mm[0] * u[0] + mm[1] * u[1] + cq[0] + g[0] + self._fv[0] * qd1
-        tau2 = mm[2] * u[0] + mm[3] * u[1] + cq[1] + g[1] + self._fv[1] * qd2
+        fv = self._fv
+        tau1 = mm[0] * u1 + mm[1] * u2 + cq[0] + g[0] + fv[0] * qd1
+        tau2 = mm[2] * u1 + mm[3] * u2 + cq[1] + g[1] + fv[1] * qd2
 
         self.xi = (self.xi[0] + t * ev[0], self.xi[1] + t * ev[1])
 
@@ -117,9 +113,17 @@ class _VelocityFieldController:
         return ControlStep((q1, q2), (qd1, qd2), x, xd, v, (sat1, sat2), saturated)
 
     def _law(
-        self, jinv: Mat2, jdot: Mat2, dvdx: Mat2, qd: Vec2, xd: Vec2, v: Vec2, ev: Vec2
+        self,
+        jinv: Mat2,
+        jdot: Mat2,
+        dvdx: Mat2,
+        qd1: float,
+        qd2: float,
+        xd: Vec2,
+        v: Vec2,
+        ev: Vec2,
     ) -> Vec2:
-        """The joint acceleration command u that M multiplies."""
+        """The joint acceleration command u that M multiplies (hot path: arithmetic inlined)."""
         raise NotImplementedError
 
 
@@ -133,16 +137,34 @@ class InverseDynamicsVFC(_VelocityFieldController):
         self.gains = gains
 
     def _law(
-        self, jinv: Mat2, jdot: Mat2, dvdx: Mat2, qd: Vec2, xd: Vec2, v: Vec2, ev: Vec2
+        self,
+        jinv: Mat2,
+        jdot: Mat2,
+        dvdx: Mat2,
+        qd1: float,
+        qd2: float,
+        xd: Vec2,
+        v: Vec2,
+        ev: Vec2,
     ) -> Vec2:
         kp = self.gains.kp
         kv = self.gains.kv
-        xi = self.xi
-        a = mulv2(dvdx, xd)
-        b = mulv2(kv, ev)
-        c = mulv2(kp, xi)
-        d = mulv2(jdot, qd)
-        return mulv2(jinv, (a[0] + b[0] + c[0] - d[0], a[1] + b[1] + c[1] - d[1]))
+        xi1, xi2 = self.xi
+        xd1, xd2 = xd
+        e1, e2 = ev
+        r1 = (
+            dvdx[0] * xd1 + dvdx[1] * xd2
+            + kv[0] * e1 + kv[1] * e2
+            + kp[0] * xi1 + kp[1] * xi2
+            - jdot[0] * qd1 - jdot[1] * qd2
+        )  # fmt: skip
+        r2 = (
+            dvdx[2] * xd1 + dvdx[3] * xd2
+            + kv[2] * e1 + kv[3] * e2
+            + kp[2] * xi1 + kp[3] * xi2
+            - jdot[2] * qd1 - jdot[3] * qd2
+        )  # fmt: skip
+        return (jinv[0] * r1 + jinv[1] * r2, jinv[2] * r1 + jinv[3] * r2)
 
 
 class TwoLoopVFC(_VelocityFieldController):
@@ -160,22 +182,46 @@ class TwoLoopVFC(_VelocityFieldController):
         self.z = (0.0, 0.0)
 
     def _law(
-        self, jinv: Mat2, jdot: Mat2, dvdx: Mat2, qd: Vec2, xd: Vec2, v: Vec2, ev: Vec2
+        self,
+        jinv: Mat2,
+        jdot: Mat2,
+        dvdx: Mat2,
+        qd1: float,
+        qd2: float,
+        xd: Vec2,
+        v: Vec2,
+        ev: Vec2,
     ) -> Vec2:
         g = self.gains
-        kxi = mulv2(g.k, self.xi)
-        qd_des = mulv2(jinv, (v[0] + kxi[0], v[1] + kxi[1]))
+        k, kv, kp = g.k, g.kv, g.kp
+        xi1, xi2 = self.xi
+        z1, z2 = self.z
+        xd1, xd2 = xd
+        e1, e2 = ev
+        # qd_des = J^-1 [v + K xi]
+        w1 = v[0] + k[0] * xi1 + k[1] * xi2
+        w2 = v[1] + k[2] * xi1 + k[3] * xi2
+        qdes1 = jinv[0] * w1 + jinv[1] * w2
+        qdes2 = jinv[2] * w1 + jinv[3] * w2
         # qdd_des = J^-1 [dv/dx xd + K (v - xd)] - J^-1 Jdot J^-1 [v + K xi]
-        a = mulv2(dvdx, xd)
-        b = mulv2(g.k, ev)
-        c = mulv2(jdot, qd_des)
-        qdd_des = mulv2(jinv, (a[0] + b[0] - c[0], a[1] + b[1] - c[1]))
-        e_v = (qd_des[0] - qd[0], qd_des[1] - qd[1])
-        kve = mulv2(g.kv, e_v)
-        kpz = mulv2(g.kp, self.z)
+        #         = J^-1 [dv/dx xd + K (v - xd) - Jdot qd_des]
+        r1 = (
+            dvdx[0] * xd1 + dvdx[1] * xd2 + k[0] * e1 + k[1] * e2
+            - jdot[0] * qdes1 - jdot[1] * qdes2
+        )  # fmt: skip
+        r2 = (
+            dvdx[2] * xd1 + dvdx[3] * xd2 + k[2] * e1 + k[3] * e2
+            - jdot[2] * qdes1 - jdot[3] * qdes2
+        )  # fmt: skip
+        # e_v = qd_des - qd; u = qdd_des + Kv e_v + Kp z; z <- z + T e_v
+        ev1 = qdes1 - qd1
+        ev2 = qdes2 - qd2
         t = self.period_s
-        self.z = (self.z[0] + t * e_v[0], self.z[1] + t * e_v[1])
-        return (qdd_des[0] + kve[0] + kpz[0], qdd_des[1] + kve[1] + kpz[1])
+        self.z = (z1 + t * ev1, z2 + t * ev2)
+        return (
+            jinv[0] * r1 + jinv[1] * r2 + kv[0] * ev1 + kv[1] * ev2 + kp[0] * z1 + kp[1] * z2,
+            jinv[2] * r1 + jinv[3] * r2 + kv[2] * ev1 + kv[3] * ev2 + kp[2] * z1 + kp[3] * z2,
+        )
 
 
 Controller = InverseDynamicsVFC | TwoLoopVFC

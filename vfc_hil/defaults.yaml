@@ -1,7 +1,7 @@
 # Every key a configuration may hold, with its default: the paper's experiment (Moreno & Kelly
 # 2002) on the CICESE arm. A user's file is laid over this one; unknown keys are errors.
 arm:
-  name: cicese               # label of this arm in run directories (and telemetry keys later)
+  name: null                 # label of this arm in summaries and telemetry keys (default: the preset)
   preset: cicese             # cicese | pelican | null (then give every parameter below)
   # Any preset parameter may be overridden, each a pair [joint1, joint2] in SI units:
   # link_length_m, com_m, mass_kg, inertia_kgm2, viscous_friction_nms, coulomb_friction_nm;

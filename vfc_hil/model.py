@@ -9,6 +9,7 @@ The general pseudo-inverse for m <= n lives in `pinv` for code written beyond tw
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +61,17 @@ def pinv(j: npt.ArrayLike) -> npt.NDArray[np.float64]:
     return np.asarray(jm.T @ np.linalg.inv(gram), dtype=float)
 
 
+class ModelTerms(NamedTuple):
+    """Everything one controller step needs from the model at (q, qd), trig computed once."""
+
+    x: Vec2
+    jac: Mat2
+    jac_dot: Mat2
+    mass: Mat2
+    coriolis_qd: Vec2  # C(q, qd) qd
+    gravity: Vec2
+
+
 class ArmModel:
     """Kinematics and rigid-body dynamics of a vertical 2R arm in base-parameter form."""
 
@@ -99,6 +111,35 @@ class ArmModel:
 
     def det_jacobian(self, q2: float) -> float:
         return self.l1 * self.l2 * math.sin(q2)
+
+    def terms(self, q1: float, q2: float, qd1: float, qd2: float) -> ModelTerms:
+        """h, J, Jdot, M, C qd and g at once: the same values as the methods below, faster."""
+        s1 = math.sin(q1)
+        c1 = math.cos(q1)
+        q12 = q1 + q2
+        s12 = math.sin(q12)
+        c12 = math.cos(q12)
+        w12 = qd1 + qd2
+        l1s1 = self.l1 * s1
+        l1c1 = self.l1 * c1
+        l2s12 = self.l2 * s12
+        l2c12 = self.l2 * c12
+        a = l1s1 * qd1
+        b = l2s12 * w12
+        c = l1c1 * qd1
+        d = l2c12 * w12
+        hc2 = self.th2 * math.cos(q2)
+        hs2 = self.th2 * math.sin(q2)
+        m12 = self.th3 + hc2
+        g2 = self.th5 * s12
+        return ModelTerms(
+            (l1s1 + l2s12, -l1c1 - l2c12),
+            (l1c1 + l2c12, l2c12, l1s1 + l2s12, l2s12),
+            (-a - b, -b, c + d, d),
+            (self.th1 + 2.0 * hc2, m12, m12, self.th3),
+            (-hs2 * (qd2 * qd1 + w12 * qd2), hs2 * qd1 * qd1),
+            (self.th4 * s1 + g2, g2),
+        )
 
     # --- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self, q2: float) -> Mat2:

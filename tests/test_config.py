@@ -1,0 +1,692 @@
+"""Tests for vfc_hil.config: every configuration mistake is one line and exit code 2.
+
+The bad cases go through `cli.main` in-process; each fails in validation, so no simulation runs.
+The good cases use `load_config` directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+import yaml
+
+from vfc_hil.arm import CICESE, PELICAN, ArmParams
+from vfc_hil.cli import EXIT_USAGE, main
+from vfc_hil.config import Config, ConfigError, load_config
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG_FILES = sorted((REPO / "configs").glob("*.yaml"))
+PREFIX = "vfc-hil: error: "
+
+# Every arm parameter, as a user would write them with `arm.preset: null`.
+FULL_ARM = (
+    "arm:\n"
+    "  name: custom\n"
+    "  preset: null\n"
+    "  link_length_m: [0.4, 0.3]\n"
+    "  com_m: [0.1, 0.05]\n"
+    "  mass_kg: [10, 2]\n"
+    "  inertia_kgm2: [0.5, 0.05]\n"
+    "  viscous_friction_nms: [1.0, 0.0]\n"
+    "  coulomb_friction_nm: [0, 0.5]\n"
+    "  gravity_mps2: 9.81\n"
+)
+
+
+# --- helpers ----------------------------------------------------------------------------------
+def _simulate(config: Path | None, run_dir: Path, *sets: str) -> int:
+    argv = ["simulate", "--out", str(run_dir), "--no-figures"]
+    if config is not None:
+        argv += ["--config", str(config)]
+    for item in sets:
+        argv += ["--set", item]
+    return main(argv)
+
+
+def _error_line(
+    rc: int, capsys: pytest.CaptureFixture[str], run_dir: Path, source: str, key: str
+) -> str:
+    """Check the shape every mistake must have; return what follows ``source: key:``."""
+    out, err = capsys.readouterr()
+    assert rc == EXIT_USAGE
+    assert out == ""
+    assert "Traceback" not in err
+    assert err.endswith("\n")
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    head = f"{PREFIX}{source}: {key}: " if key else f"{PREFIX}{source}: "
+    assert lines[0].startswith(head), lines[0]
+    # Validation comes before the run directory: nothing half-written.
+    assert not run_dir.exists()
+    return lines[0][len(head) :]
+
+
+def _write(tmp_path: Path, text: str | bytes, name: str = "bad.yaml") -> Path:
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _same(a: Config, b: Config) -> None:
+    """Equal settings; where each was loaded from (`source`) takes no part in ==."""
+    assert a == b
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Should anything fall back to run.out_dir ("runs"), it lands in tmp_path, not the repo.
+    monkeypatch.chdir(tmp_path)
+
+
+# --- bad configuration files --------------------------------------------------------------
+BAD_FILES = [
+    # unknown keys
+    pytest.param("bogus:\n  x: 1\n", "bogus", "unknown key", id="unknown-section"),
+    pytest.param("plant:\n  sub_steps: 4\n", "plant.sub_steps", "unknown key", id="unknown-key"),
+    pytest.param(
+        "controller:\n  inverse_dynamics:\n    kd: [1, 1]\n",
+        "controller.inverse_dynamics.kd",
+        "unknown key",
+        id="unknown-deep-key",
+    ),
+    pytest.param("arm:\n  masses: [1, 2]\n", "arm.masses", "unknown key", id="unknown-arm-key"),
+    # wrong types
+    pytest.param(
+        "loop:\n  period_s: fast\n",
+        "loop.period_s",
+        "must be a number, got 'fast'",
+        id="string-for-number",
+    ),
+    pytest.param(
+        'run:\n  duration_s: "20"\n',
+        "run.duration_s",
+        "must be a number, got '20'",
+        id="quoted-number",
+    ),
+    pytest.param(
+        "loop:\n  period_s: true\n", "loop.period_s", "must be a number", id="bool-for-number"
+    ),
+    pytest.param(
+        "plant:\n  coulomb_friction: 1\n",
+        "plant.coulomb_friction",
+        "must be true or false, got 1",
+        id="number-for-bool",
+    ),
+    pytest.param(
+        "field:\n  center_m: [0.3, 0.3, 0.1]\n",
+        "field.center_m",
+        "must be a list of 2 numbers",
+        id="list-of-3-for-pair",
+    ),
+    pytest.param(
+        "limits:\n  torque_nm: 150\n",
+        "limits.torque_nm",
+        "must be a list of 2 numbers, got 150",
+        id="number-for-pair",
+    ),
+    pytest.param(
+        "plant:\n  initial_q_deg: [45, ninety]\n",
+        "plant.initial_q_deg",
+        "must be a number, got 'ninety'",
+        id="string-in-pair",
+    ),
+    pytest.param(
+        "plant:\n  substeps: 4.5\n",
+        "plant.substeps",
+        "must be an integer, got 4.5",
+        id="float-for-int",
+    ),
+    pytest.param(
+        "field:\n  radius_m: .nan\n", "field.radius_m", "must be finite", id="nan-for-number"
+    ),
+    pytest.param(
+        "loop:\n  period_s: " + "9" * 400 + "\n",
+        "loop.period_s",
+        "must be finite",
+        id="int-too-large-for-float",
+    ),
+    pytest.param("loop: 0.0025\n", "loop", "must be a mapping", id="number-for-section"),
+    pytest.param("loop:\n  period_s: null\n", "loop.period_s", "missing", id="null-value"),
+    # the loop period
+    pytest.param("loop:\n  period_s: 0\n", "loop.period_s", "must be > 0", id="period-zero"),
+    pytest.param(
+        "loop:\n  period_s: -0.0025\n", "loop.period_s", "must be > 0", id="period-negative"
+    ),
+    # gains
+    pytest.param(
+        "controller:\n  inverse_dynamics:\n    kp: [[1, 2], [2, 1]]\n",
+        "controller.inverse_dynamics.kp",
+        "gain matrix must be positive definite, eigenvalues are -1 and 3",
+        id="gain-not-positive-definite",
+    ),
+    pytest.param(
+        "controller:\n  two_loop:\n    k: [[25, 1], [0, 25]]\n",
+        "controller.two_loop.k",
+        "gain matrix must be symmetric",
+        id="gain-not-symmetric",
+    ),
+    pytest.param(
+        "controller:\n  inverse_dynamics:\n    kv: [20, -20]\n",
+        "controller.inverse_dynamics.kv",
+        "must be positive definite, eigenvalues are -20 and 20",
+        id="gain-negative-diagonal",
+    ),
+    pytest.param(
+        "controller:\n  two_loop:\n    kp: [250, 0]\n",
+        "controller.two_loop.kp",
+        "must be positive definite, eigenvalues are 0 and 250",
+        id="gain-semidefinite",
+    ),
+    pytest.param(
+        "controller:\n  two_loop:\n    kv: [30, 30, 30]\n",
+        "controller.two_loop.kv",
+        "must be a diagonal [a, b] or a 2x2 matrix [[a, b], [c, d]]",
+        id="gain-wrong-shape",
+    ),
+    pytest.param(
+        "controller:\n  inverse_dynamics:\n    kp: [[2000, x], [0, 2000]]\n",
+        "controller.inverse_dynamics.kp",
+        "gain entries must be finite numbers, got 'x'",
+        id="gain-string-entry",
+    ),
+    # choices
+    pytest.param(
+        "controller:\n  kind: pid\n",
+        "controller.kind",
+        "must be one of 'inverse_dynamics', 'two_loop', got 'pid'",
+        id="bad-controller-kind",
+    ),
+    pytest.param(
+        # YAML 1.1 reads a bare `off` as false.
+        "controller:\n  friction_compensation: off\n",
+        "controller.friction_compensation",
+        "must be one of 'viscous', 'none', got False",
+        id="bare-off-is-false",
+    ),
+    pytest.param(
+        "field:\n  direction: clockwise\n",
+        "field.direction",
+        "must be one of 'ccw', 'cw'",
+        id="bad-direction",
+    ),
+    pytest.param(
+        "plant:\n  actuation_delay_cycles: 2\n",
+        "plant.actuation_delay_cycles",
+        "must be one of 0, 1, got 2",
+        id="bad-delay",
+    ),
+    pytest.param(
+        "plant:\n  actuation_delay_cycles: true\n",
+        "plant.actuation_delay_cycles",
+        "must be one of 0, 1, got True",
+        id="bool-for-delay",
+    ),
+    # the arm
+    pytest.param(
+        "arm:\n  preset: puma560\n",
+        "arm.preset",
+        "unknown preset 'puma560' (one of: cicese, pelican)",
+        id="unknown-preset",
+    ),
+    pytest.param(
+        "arm:\n  preset: [cicese]\n",
+        "arm.preset",
+        "unknown preset ['cicese']",
+        id="list-for-preset",
+    ),
+    pytest.param(
+        "arm:\n  preset: null\n",
+        "arm.link_length_m",
+        "missing (no preset to take it from)",
+        id="no-preset-nothing-given",
+    ),
+    pytest.param(
+        "arm:\n  preset: null\n  link_length_m: [0.45, 0.45]\n  com_m: [0.09, 0.05]\n",
+        "arm.mass_kg",
+        "missing (no preset to take it from)",
+        id="no-preset-some-given",
+    ),
+    pytest.param(
+        "arm:\n  mass_kg: [-23.9, 3.88]\n", "arm.mass_kg", "must be > 0", id="negative-mass"
+    ),
+    pytest.param(
+        "arm:\n  viscous_friction_nms: [-1, 0]\n",
+        "arm.viscous_friction_nms",
+        "must be >= 0",
+        id="negative-friction",
+    ),
+    pytest.param("arm:\n  gravity_mps2: 0\n", "arm.gravity_mps2", "must be > 0", id="zero-gravity"),
+    pytest.param(
+        'arm:\n  name: ""\n', "arm.name", "must be a non-empty string", id="empty-arm-name"
+    ),
+    pytest.param("arm: cicese\n", "arm", "must be a mapping", id="string-for-arm"),
+    # the run
+    pytest.param(
+        "run:\n  duration_s: 10\n  steady_state_from_s: 10\n",
+        "run.steady_state_from_s",
+        "(10 s) must be less than run.duration_s (10 s)",
+        id="steady-state-equals-duration",
+    ),
+    pytest.param(
+        "run:\n  duration_s: 5\n",
+        "run.steady_state_from_s",
+        "(10 s) must be less than run.duration_s (5 s)",
+        id="steady-state-after-duration",
+    ),
+    pytest.param(
+        "run:\n  steady_state_from_s: -1\n",
+        "run.steady_state_from_s",
+        "must be >= 0",
+        id="steady-state-negative",
+    ),
+    pytest.param(
+        "run:\n  log_chunk_rows: 0\n", "run.log_chunk_rows", "must be > 0", id="zero-chunk-rows"
+    ),
+    # the file itself (no key path)
+    pytest.param(
+        "loop:\n  period_s: 0.0025\nplant:\n  initial_q_deg: [45, 90\n",
+        "",
+        "line 5, column 1: invalid YAML: expected ',' or ']'",
+        id="bad-yaml-syntax",
+    ),
+    pytest.param(
+        "loop:\n\tperiod_s: 0.0025\n",
+        "",
+        "line 2, column 1: invalid YAML: found character '\\t'",
+        id="bad-yaml-tab",
+    ),
+    pytest.param(
+        "loop:\n  period_s: 0.0025\n  period_s: [1\n",
+        "",
+        "line 4, column 1: invalid YAML",
+        id="bad-yaml-unclosed-list",
+    ),
+    pytest.param(
+        "arm:\n  name: 2020-13-45\n", "", "invalid YAML: month must be in 1..12", id="bad-date"
+    ),
+    pytest.param(
+        "- loop\n- plant\n",
+        "",
+        "the top level must be a mapping of sections",
+        id="top-level-list",
+    ),
+    pytest.param(
+        "just some text\n", "", "the top level must be a mapping of sections", id="top-level-str"
+    ),
+    pytest.param(b"loop:\n  period_s: \xff\n", "", "cannot read", id="not-utf8"),
+]
+
+
+@pytest.mark.parametrize(("text", "key", "fragment"), BAD_FILES)
+def test_bad_file_exits_2_with_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str | bytes, key: str, fragment: str
+) -> None:
+    path = _write(tmp_path, text)
+    run_dir = tmp_path / "run"
+    rc = _simulate(path, run_dir)
+    rest = _error_line(rc, capsys, run_dir, str(path), key)
+    assert fragment in rest
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(("text", "key", "fragment"), BAD_FILES)
+def test_bad_file_raises_config_error(
+    tmp_path: Path, text: str | bytes, key: str, fragment: str
+) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    err = info.value
+    assert (err.source, err.path) == (str(path), key)
+    assert fragment in err.message
+    assert str(err) == ": ".join(p for p in (str(path), key, err.message) if p)
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "nowhere" / "missing.yaml"
+    run_dir = tmp_path / "run"
+    rest = _error_line(_simulate(path, run_dir), capsys, run_dir, str(path), "")
+    assert rest == "no such file"
+
+
+def test_directory_as_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "configs.yaml"
+    path.mkdir()
+    run_dir = tmp_path / "run"
+    rest = _error_line(_simulate(path, run_dir), capsys, run_dir, str(path), "")
+    assert rest.startswith("cannot read: ")
+    assert "directory" in rest.lower()
+
+
+def test_existing_out_dir_is_left_untouched(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A mistake writes nothing into an --out that already exists either."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    path = _write(tmp_path, "loop:\n  period_s: 0\n")
+    assert _simulate(path, run_dir) == EXIT_USAGE
+    assert "loop.period_s: must be > 0" in capsys.readouterr().err
+    assert list(run_dir.iterdir()) == []
+
+
+def test_config_error_str() -> None:
+    assert str(ConfigError("a.yaml", "loop.period_s", "must be > 0")) == (
+        "a.yaml: loop.period_s: must be > 0"
+    )
+    assert str(ConfigError("a.yaml", "", "no such file")) == "a.yaml: no such file"
+
+
+# --- --set ------------------------------------------------------------------------------
+def test_set_nested_number() -> None:
+    cfg = load_config(None, ["loop.period_s=0.001"])
+    assert cfg.loop.period_s == 0.001
+    assert cfg.cycles == 20_000
+    assert cfg.source == "defaults"
+    _same(cfg, dataclasses.replace(load_config(None), loop=dataclasses.replace(cfg.loop)))
+
+
+def test_set_deep_gain() -> None:
+    cfg = load_config(None, ["controller.two_loop.k=[[30, 1], [1, 20]]"])
+    assert cfg.controller.two_loop.k == (30.0, 1.0, 1.0, 20.0)
+    assert cfg.controller.two_loop.kp == (250.0, 0.0, 0.0, 250.0)
+
+
+def test_set_is_repeatable() -> None:
+    cfg = load_config(
+        None,
+        ["controller.kind=two_loop", "run.duration_s=5", "run.steady_state_from_s=2"],
+    )
+    assert cfg.controller.kind == "two_loop"
+    assert (cfg.run.duration_s, cfg.run.steady_state_from_s) == (5.0, 2.0)
+
+
+def test_set_last_one_wins() -> None:
+    cfg = load_config(None, ["loop.period_s=0.001", "loop.period_s=0.002"])
+    assert cfg.loop.period_s == 0.002
+
+
+def test_set_list_value() -> None:
+    cfg = load_config(None, ["plant.initial_q_deg=[40,95]"])
+    assert cfg.plant.initial_q_deg == (40.0, 95.0)
+
+
+def test_set_over_a_file(tmp_path: Path) -> None:
+    path = _write(tmp_path, "loop:\n  period_s: 0.005\nplant:\n  substeps: 2\n", "ok.yaml")
+    cfg = load_config(path, ["loop.period_s=0.001"])
+    assert cfg.loop.period_s == 0.001
+    assert cfg.plant.substeps == 2
+    assert cfg.source == str(path)
+
+
+def test_set_arm_parameter_keeps_the_preset() -> None:
+    cfg = load_config(None, ["arm.mass_kg=[20, 3]"])
+    assert cfg.arm.params == dataclasses.replace(CICESE, mass_kg=(20.0, 3.0))
+
+
+def test_set_arm_preset() -> None:
+    assert load_config(None, ["arm.preset=pelican"]).arm.params == PELICAN
+
+
+def test_set_repeated_on_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Both --set reach the loader: the second one is the mistake reported."""
+    run_dir = tmp_path / "run"
+    rc = _simulate(None, run_dir, "controller.kind=two_loop", "loop.period_s=0")
+    assert _error_line(rc, capsys, run_dir, "--set", "loop.period_s") == "must be > 0"
+
+
+BAD_SETS = [
+    pytest.param("loop.period_s", "loop.period_s", "expected key.path=value", id="no-equals"),
+    pytest.param("=0.001", "=0.001", "expected key.path=value", id="no-key"),
+    pytest.param("plant.sub_steps=4", "plant.sub_steps", "unknown key", id="unknown-key"),
+    pytest.param("bogus.x=1", "bogus", "unknown section", id="unknown-section"),
+    pytest.param("loop.period_s.x=1", "loop.period_s", "unknown section", id="key-as-section"),
+    pytest.param("arm.masses=[1, 2]", "arm.masses", "unknown key", id="unknown-arm-key"),
+    pytest.param(
+        "loop.period_s=fast", "loop.period_s", "must be a number, got 'fast'", id="bad-type"
+    ),
+    pytest.param(
+        "plant.coulomb_friction=1",
+        "plant.coulomb_friction",
+        "must be true or false, got 1",
+        id="number-for-bool",
+    ),
+    pytest.param(
+        "plant.initial_q_deg=[40,95,3]",
+        "plant.initial_q_deg",
+        "must be a list of 2 numbers",
+        id="list-of-3",
+    ),
+    pytest.param(
+        "loop.period_s=[1", "loop.period_s", "cannot parse value '[1'", id="bad-yaml-value"
+    ),
+    pytest.param("loop.period_s=", "loop.period_s", "missing", id="empty-value"),
+    pytest.param("loop.period_s=-1", "loop.period_s", "must be > 0", id="period-negative"),
+    pytest.param(
+        "controller.inverse_dynamics.kp=[[1, 2], [2, 1]]",
+        "controller.inverse_dynamics.kp",
+        "must be positive definite",
+        id="gain-not-positive-definite",
+    ),
+    pytest.param(
+        "controller.kind=pid", "controller.kind", "must be one of", id="bad-controller-kind"
+    ),
+    pytest.param(
+        "arm.preset=[cicese]", "arm.preset", "unknown preset ['cicese']", id="list-for-preset"
+    ),
+    pytest.param(
+        "arm.preset=null",
+        "arm.link_length_m",
+        "missing (no preset to take it from)",
+        id="preset-null",
+    ),
+]
+
+
+@pytest.mark.parametrize(("item", "key", "fragment"), BAD_SETS)
+def test_bad_set_exits_2_naming_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], item: str, key: str, fragment: str
+) -> None:
+    # A valid file as well: the mistake must be blamed on --set, not on the file.
+    path = _write(tmp_path, "loop:\n  period_s: 0.0025\n", "ok.yaml")
+    run_dir = tmp_path / "run"
+    rc = _simulate(path, run_dir, item)
+    rest = _error_line(rc, capsys, run_dir, "--set", key)
+    assert fragment in rest
+    assert str(path) not in rest
+
+
+def test_file_mistake_is_blamed_on_the_file_despite_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path, "plant:\n  substeps: 0\n")
+    run_dir = tmp_path / "run"
+    rc = _simulate(path, run_dir, "loop.period_s=0.001")
+    assert _error_line(rc, capsys, run_dir, str(path), "plant.substeps") == "must be > 0"
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        pytest.param(["--set", "run.duration_s=5"], id="set"),
+        pytest.param(["--duration", "5"], id="duration-option"),
+    ],
+)
+def test_short_duration_from_the_command_line_is_blamed_on_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str]
+) -> None:
+    """steady_state_from_s comes from the file, but the duration given on the command line
+    is what made it wrong."""
+    path = _write(tmp_path, "loop:\n  period_s: 0.0025\n", "ok.yaml")
+    run_dir = tmp_path / "run"
+    rc = main(["simulate", "--config", str(path), "--out", str(run_dir), "--no-figures", *args])
+    rest = _error_line(rc, capsys, run_dir, "--set", "run.steady_state_from_s")
+    assert rest == "(10 s) must be less than run.duration_s (5 s)"
+
+
+def test_missing_arm_parameter_is_blamed_on_who_chose_no_preset(tmp_path: Path) -> None:
+    path = _write(tmp_path, "arm:\n  preset: null\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path, ["arm.link_length_m=[0.45, 0.45]"])
+    assert (info.value.source, info.value.path) == (str(path), "arm.com_m")
+
+
+# --- good configurations ------------------------------------------------------------------
+def test_there_are_config_files() -> None:
+    assert len(CONFIG_FILES) >= 3
+
+
+@pytest.mark.parametrize("path", CONFIG_FILES, ids=[p.name for p in CONFIG_FILES])
+def test_config_file_loads(path: Path) -> None:
+    cfg = load_config(path)
+    assert cfg.source == str(path)
+    assert cfg.cycles == round(cfg.run.duration_s / cfg.loop.period_s)
+
+
+def test_defaults_are_the_papers_experiment() -> None:
+    cfg = load_config(None)
+    assert cfg.source == "defaults"
+    assert cfg.arm.name == "cicese"
+    assert cfg.arm.params == CICESE
+    c = cfg.controller
+    assert c.kind == "inverse_dynamics"
+    assert c.friction_compensation == "viscous"
+    assert c.inverse_dynamics.kp == (2000.0, 0.0, 0.0, 2000.0)
+    assert c.inverse_dynamics.kv == (20.0, 0.0, 0.0, 20.0)
+    assert c.two_loop.kp == (250.0, 0.0, 0.0, 250.0)
+    assert c.two_loop.kv == (30.0, 0.0, 0.0, 30.0)
+    assert c.two_loop.k == (25.0, 0.0, 0.0, 25.0)
+    assert cfg.loop.period_s == 0.0025
+    assert cfg.cycles == 8000
+    assert cfg.field.center_m == (0.318, 0.318)
+    assert cfg.field.radius_m == 0.2
+    assert cfg.field.speed_mps == 0.1
+    assert cfg.plant.initial_q_deg == (45.0, 90.0)
+    assert cfg.run.steady_state_from_s < cfg.run.duration_s
+
+
+def test_arm_yaml_is_the_defaults() -> None:
+    _same(load_config(REPO / "configs" / "arm.yaml"), load_config(None))
+
+
+def test_pelican_yaml() -> None:
+    cfg = load_config(REPO / "configs" / "pelican.yaml")
+    assert cfg.arm.name == "pelican"
+    assert cfg.arm.params == PELICAN
+    # Keys the file leaves out take the defaults.
+    assert cfg.controller == load_config(None).controller
+    assert cfg.field.direction == "ccw"
+
+
+def test_numbers_are_floats() -> None:
+    cfg = load_config(None)
+    assert isinstance(cfg.run.duration_s, float)
+    assert all(isinstance(x, float) for x in cfg.controller.inverse_dynamics.kp)
+    assert all(isinstance(x, int) for x in cfg.plant.encoder_counts_per_rev)
+
+
+def test_empty_file_is_the_defaults(tmp_path: Path) -> None:
+    path = _write(tmp_path, "# nothing\n", "empty.yaml")
+    _same(load_config(path), load_config(None))
+
+
+def test_sections_merge_key_by_key(tmp_path: Path) -> None:
+    path = _write(tmp_path, "field:\n  radius_m: 0.1\n", "ok.yaml")
+    cfg = load_config(path)
+    assert cfg.field.radius_m == 0.1
+    assert cfg.field == dataclasses.replace(load_config(None).field, radius_m=0.1)
+
+
+def test_full_symmetric_gain_is_row_major(tmp_path: Path) -> None:
+    path = _write(tmp_path, "controller:\n  inverse_dynamics:\n    kv: [[30, 1], [1, 20]]\n")
+    cfg = load_config(path)
+    assert cfg.controller.inverse_dynamics.kv == (30.0, 1.0, 1.0, 20.0)
+    assert cfg.controller.inverse_dynamics.kp == (2000.0, 0.0, 0.0, 2000.0)
+
+
+def test_no_preset_with_every_parameter(tmp_path: Path) -> None:
+    cfg = load_config(_write(tmp_path, FULL_ARM, "ok.yaml"))
+    assert cfg.arm.name == "custom"
+    assert cfg.arm.params == ArmParams(
+        link_length_m=(0.4, 0.3),
+        com_m=(0.1, 0.05),
+        mass_kg=(10.0, 2.0),
+        inertia_kgm2=(0.5, 0.05),
+        viscous_friction_nms=(1.0, 0.0),
+        coulomb_friction_nm=(0.0, 0.5),
+        gravity_mps2=9.81,
+    )
+
+
+def test_preset_with_one_override(tmp_path: Path) -> None:
+    path = _write(tmp_path, "arm:\n  mass_kg: [20, 3]\n", "ok.yaml")
+    assert load_config(path).arm.params == dataclasses.replace(CICESE, mass_kg=(20.0, 3.0))
+
+
+def test_pelican_preset_with_one_override(tmp_path: Path) -> None:
+    text = "arm:\n  name: p\n  preset: pelican\n  gravity_mps2: 9.78\n"
+    cfg = load_config(_write(tmp_path, text, "ok.yaml"))
+    assert cfg.arm.params == dataclasses.replace(PELICAN, gravity_mps2=9.78)
+
+
+ROUND_TRIPS = [
+    pytest.param(None, [], id="defaults"),
+    *[pytest.param(p, [], id=p.name) for p in CONFIG_FILES],
+    pytest.param(
+        None,
+        [
+            "controller.kind=two_loop",
+            "controller.two_loop.k=[[30, 1], [1, 20]]",
+            "controller.friction_compensation=none",
+            "field.direction=cw",
+            "plant.actuation_delay_cycles=0",
+            "arm.mass_kg=[20, 3]",
+        ],
+        id="overridden",
+    ),
+]
+
+
+@pytest.mark.parametrize(("path", "overrides"), ROUND_TRIPS)
+def test_to_dict_round_trip(tmp_path: Path, path: Path | None, overrides: list[str]) -> None:
+    cfg = load_config(path, overrides)
+    written = _write(tmp_path, yaml.safe_dump(cfg.to_dict(), sort_keys=False), "again.yaml")
+    again = load_config(written)
+    _same(again, cfg)
+    assert again.to_dict() == cfg.to_dict()
+
+
+def test_to_dict_round_trip_without_preset(tmp_path: Path) -> None:
+    cfg = load_config(_write(tmp_path, FULL_ARM, "ok.yaml"))
+    data = cfg.to_dict()
+    assert data["arm"]["preset"] is None
+    assert data["controller"]["inverse_dynamics"]["kp"] == [[2000.0, 0.0], [0.0, 2000.0]]
+    again = load_config(_write(tmp_path, yaml.safe_dump(data), "again.yaml"))
+    _same(again, cfg)
+
+
+def test_an_integer_choice_rejects_a_float() -> None:
+    with pytest.raises(ConfigError, match=r"plant.actuation_delay_cycles: must be one of 0, 1"):
+        load_config(None, ["plant.actuation_delay_cycles=1.0"])
+
+
+def test_arm_is_named_after_its_preset_unless_named(tmp_path: Path) -> None:
+    assert load_config(None).arm.name == "cicese"
+    assert load_config(None, ["arm.preset=pelican"]).arm.name == "pelican"
+    named = _write(tmp_path, "arm:\n  preset: pelican\n  name: bench-2\n")
+    assert load_config(named).arm.name == "bench-2"
+
+
+def test_set_of_a_mapping_merges_into_the_section() -> None:
+    cfg = load_config(None, ["field={radius_m: 0.15, speed_mps: 0.05}"])
+    assert (cfg.field.radius_m, cfg.field.speed_mps) == (0.15, 0.05)
+    assert cfg.field.center_m == (0.318, 0.318)
+    with pytest.raises(ConfigError, match=r"^--set: field.radius: unknown key$"):
+        load_config(None, ["field={radius: 0.15}"])
