@@ -50,7 +50,7 @@ TORQUES_PNG = "torques.png"
 DPI = 120
 FIG_SIZE_IN: tuple[float, float] = (6.4, 4.0)  # time plots (width, height) in inches
 PATH_FIG_SIZE_IN: tuple[float, float] = (5.6, 5.6)  # square: equal-aspect x1-x2 plot
-TORQUES_FIG_SIZE_IN: tuple[float, float] = (6.4, 5.2)  # two stacked subplots
+TWO_PANEL_FIG_SIZE_IN: tuple[float, float] = (6.4, 5.2)  # two stacked subplots
 LINE_WIDTH = 1.2
 REFERENCE_LINE_WIDTH = 1.0  # desired contour, steady-state marker, zero line
 REFERENCE_COLOR = "0.35"
@@ -202,6 +202,17 @@ def _draw_contour_error(ax: Axes, runs: Sequence[Run], labels: Sequence[str]) ->
     _style(ax, "time t [s]", "contouring error $e_C$ [mm]")
 
 
+def _draw_contour_error_ss(ax: Axes, runs: Sequence[Run], labels: Sequence[str]) -> None:
+    """The steady-state window alone, where the millimetre peaks of the paper are visible."""
+    for run, label in zip(runs, labels, strict=True):
+        t_ss = _steady_state_from(run.summary) or 0.0
+        s = run.samples
+        keep = s["t"] >= t_ss
+        ax.plot(s["t"][keep], s["e_c"][keep] * M_TO_MM, linewidth=LINE_WIDTH, label=label)
+    ax.axhline(0.0, color=ZERO_LINE_COLOR, linewidth=REFERENCE_LINE_WIDTH)
+    _style(ax, "time t [s]", "$e_C$, steady state [mm]")
+
+
 def _draw_path(ax: Axes, runs: Sequence[Run], labels: Sequence[str]) -> None:
     drawn: set[tuple[float, float, float]] = set()
     theta = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS)
@@ -274,18 +285,21 @@ def _write_all(runs: Sequence[Run], labels: Sequence[str], out_dir: Path) -> lis
 
         return _draw
 
+    def contour_error(fig: Figure) -> None:
+        full, zoom = fig.subplots(2, 1)
+        _draw_contour_error(full, runs, labels)
+        _draw_contour_error_ss(zoom, runs, labels)
+        full.set_title(title("Contouring error"), fontsize=TITLE_FONT_SIZE)
+        _legend(full)
+
     def torques(fig: Figure) -> None:
         _draw_torques(fig, runs, labels, title("Joint torques"))
 
     return [
-        _save(
-            out_dir / CONTOUR_ERROR_PNG,
-            FIG_SIZE_IN,
-            single_axes(_draw_contour_error, "Contouring error"),
-        ),
+        _save(out_dir / CONTOUR_ERROR_PNG, TWO_PANEL_FIG_SIZE_IN, contour_error),
         _save(out_dir / PATH_PNG, PATH_FIG_SIZE_IN, single_axes(_draw_path, "Tip path")),
         _save(out_dir / SPEED_PNG, FIG_SIZE_IN, single_axes(_draw_speed, "Tip speed")),
-        _save(out_dir / TORQUES_PNG, TORQUES_FIG_SIZE_IN, torques),
+        _save(out_dir / TORQUES_PNG, TWO_PANEL_FIG_SIZE_IN, torques),
     ]
 
 
