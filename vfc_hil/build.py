@@ -26,14 +26,21 @@ def build_field(cfg: Config) -> VelocityField:
     )
 
 
-def build_controller(cfg: Config, field: VelocityField | None = None) -> Controller:
-    """The controller named by `controller.kind`, with its gains, limits and encoder scale."""
+def build_controller(
+    cfg: Config,
+    field: VelocityField | None = None,
+    counts_per_rev: tuple[int, int] | None = None,
+) -> Controller:
+    """The controller named by `controller.kind`, with its gains, limits and encoder scale.
+
+    `counts_per_rev` is what the drives reported (0x608F); by default the plant's config.
+    """
     c = cfg.controller
     setup = ControllerSetup(
         model=ArmModel(cfg.arm.params),
         field=field if field is not None else build_field(cfg),
         period_s=cfg.loop.period_s,
-        counts_per_rev=cfg.plant.encoder_counts_per_rev,
+        counts_per_rev=counts_per_rev or cfg.plant.encoder_counts_per_rev,
         torque_limit_nm=cfg.limits.torque_nm,
         compensate_viscous=c.friction_compensation == "viscous",
     )

@@ -7,6 +7,7 @@ traceback); 3 the loop stopped safely on a fault; 130 interrupted. Anything else
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -85,6 +86,35 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
+    run = sub.add_parser(
+        "run",
+        help="the service: drive the arm's CiA 402 drives over CAN",
+        description="Drive two CANopen CiA 402 drives in cyclic synchronous torque mode over "
+        "python-can: start-up over SDO/NMT, the cyclic SYNC/TPDO/RPDO loop, safe stop. With "
+        "simulator.embedded the simulated arm runs in this process on a virtual bus. Writes the "
+        "same run directory as simulate, with timing figures in summary.json.",
+    )
+    _add_config_args(run)
+    run.add_argument(
+        "--controller", choices=CONTROLLER_KINDS, help="override controller.kind from the config"
+    )
+    run.add_argument("--duration", type=float, metavar="S", help="override run.duration_s")
+    run.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="lockstep clock: the next SYNC as soon as a cycle is done, the simulated arm "
+        "advancing exactly one period per SYNC (deterministic, faster than real time)",
+    )
+    run.add_argument("--out", type=Path, metavar="DIR", help="run directory to write")
+    run.add_argument(
+        "--can-log",
+        type=Path,
+        metavar="FILE",
+        help="record every CAN frame; the suffix picks the format: .log (candump -L), .asc, "
+        ".blf, .trc, .csv",
+    )
+    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
     rep = sub.add_parser(
         "report",
         help="plot one run, or overlay several on shared axes",
@@ -106,21 +136,67 @@ def _load(args: argparse.Namespace, extra: Sequence[str] = ()) -> Config:
     return load_config(args.config, [*args.overrides, *extra])
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .offline import simulate
-    from .rundir import create_run_dir
-    from .samplelog import COLUMNS, LogReadError, SampleLog, read_samples
-    from .samplelog import FILENAME as SAMPLES_FILE
-    from .summary import describe, summarize, write_summary
-
+def _run_overrides(args: argparse.Namespace) -> list[str]:
     extra = []
     if args.controller:
         extra.append(f"controller.kind={args.controller}")
     if args.duration is not None:
         extra.append(f"run.duration_s={args.duration!r}")
-    cfg = _load(args, extra)
-    kind = cfg.controller.kind
-    run_dir = create_run_dir(cfg, args.out, kind)
+    return extra
+
+
+def _finish(
+    args: argparse.Namespace,
+    cfg: Config,
+    run_dir: Path,
+    *,
+    command: str,
+    mode: str,
+    outcome: str,
+    stop_reason: str | None,
+    extra: dict[str, Any],
+) -> int:
+    """Summary, figures and the printed lines: the same for every command that runs the loop."""
+    from .build import build_field
+    from .samplelog import COLUMNS, LogReadError, read_samples
+    from .samplelog import FILENAME as SAMPLES_FILE
+    from .summary import describe, summarize, write_summary
+
+    try:
+        samples = read_samples(run_dir / SAMPLES_FILE)
+    except LogReadError:  # stopped before the first sample
+        samples = {name: np.empty(0) for name in COLUMNS}
+    summary = summarize(
+        samples,
+        command=command,
+        mode=mode,
+        controller=cfg.controller.kind,
+        period_s=cfg.loop.period_s,
+        steady_state_from_s=cfg.run.steady_state_from_s,
+        settle_band_m=cfg.run.settle_band_m,
+        outcome=outcome,
+        stop_reason=stop_reason,
+        extra={"arm": cfg.arm.name, "field": build_field(cfg).describe(), **extra},
+    )
+    write_summary(run_dir, summary)
+    if not args.no_figures and summary["cycles"] > 0:
+        from .figures import write_figures
+
+        write_figures(run_dir)
+    print(describe(summary, run_dir))
+    if stop_reason:
+        print(f"vfc-hil: stopped: {stop_reason}", file=sys.stderr)
+    return OUTCOME_EXIT[outcome]
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .offline import simulate
+    from .rundir import create_run_dir
+    from .samplelog import FILENAME as SAMPLES_FILE
+    from .samplelog import SampleLog
+
+    cfg = _load(args, _run_overrides(args))
+    run_dir = create_run_dir(cfg, args.out, cfg.controller.kind)
     cycles_per_progress = round(PROGRESS_SECONDS / cfg.loop.period_s)
     show_progress = sys.stderr.isatty()
 
@@ -129,46 +205,87 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
-        result = simulate(
-            cfg,
-            log,
-            progress if show_progress else None,
-            cycles_per_progress,
-        )
+        result = simulate(cfg, log, progress if show_progress else None, cycles_per_progress)
     wall = time.perf_counter() - started
     if show_progress:
         print("\r", end="", file=sys.stderr)
-    try:
-        samples = read_samples(run_dir / SAMPLES_FILE)
-    except LogReadError:  # stopped before the first sample
-        samples = {name: np.empty(0) for name in COLUMNS}
-    summary = summarize(
-        samples,
+    return _finish(
+        args,
+        cfg,
+        run_dir,
         command="simulate",
         mode="offline",
-        controller=kind,
-        period_s=cfg.loop.period_s,
-        steady_state_from_s=cfg.run.steady_state_from_s,
-        settle_band_m=cfg.run.settle_band_m,
         outcome=result.outcome,
         stop_reason=result.stop_reason,
-        extra={"arm": cfg.arm.name, "field": _field_description(cfg), "wall_s": wall},
+        extra={"wall_s": wall},
     )
-    write_summary(run_dir, summary)
-    if not args.no_figures and summary["cycles"] > 0:
-        from .figures import write_figures
-
-        write_figures(run_dir)
-    print(describe(summary, run_dir))
-    if result.stop_reason:
-        print(f"vfc-hil: stopped: {result.stop_reason}", file=sys.stderr)
-    return OUTCOME_EXIT[result.outcome]
 
 
-def _field_description(cfg: Config) -> dict[str, Any]:
-    from .build import build_field
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .rundir import create_run_dir
+    from .samplelog import FILENAME as SAMPLES_FILE
+    from .samplelog import SampleLog
+    from .service import BusError, check_can_config, run_over_can, status_line, timing_summary
 
-    return build_field(cfg).describe()
+    extra = _run_overrides(args)
+    if args.lockstep:
+        extra.append("loop.clock=lockstep")
+    cfg = _load(args, extra)
+    check_can_config(cfg, cfg.source)
+    lockstep = cfg.loop.clock == "lockstep"
+    run_dir = create_run_dir(cfg, args.out, cfg.controller.kind)
+    live = sys.stderr.isatty() and not lockstep
+    started = time.perf_counter()
+    try:
+        with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
+            outcome = run_over_can(cfg, log, lockstep, args.can_log, status_line if live else None)
+    except BusError as exc:
+        _discard_run_dir(run_dir)
+        raise UsageError(str(exc)) from None
+    wall = time.perf_counter() - started
+    if live:
+        print(file=sys.stderr)
+    for warning in outcome.warnings:
+        print(f"vfc-hil: warning: {warning}", file=sys.stderr)
+    r = outcome.result
+    return _finish(
+        args,
+        cfg,
+        run_dir,
+        command="run",
+        mode="lockstep" if lockstep else "realtime",
+        outcome=r.outcome,
+        stop_reason=r.stop_reason,
+        extra={
+            "wall_s": wall,
+            "timing": timing_summary(r.timing),
+            "drives": {
+                str(node): {"statusword": sw, "state": _state_name(sw)}
+                for node, sw in r.statuswords.items()
+            },
+            "warnings": outcome.warnings,
+        },
+    )
+
+
+def _discard_run_dir(run_dir: Path) -> None:
+    """Undo a run directory that never ran: it holds only what create_run_dir and the log wrote."""
+    from .rundir import CONFIG_FILENAME
+    from .samplelog import FILENAME as SAMPLES_FILE
+
+    for name in (CONFIG_FILENAME, SAMPLES_FILE):
+        (run_dir / name).unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        run_dir.rmdir()
+
+
+def _state_name(statusword: int) -> str | None:
+    from .protocols.cia402 import decode_state
+
+    try:
+        return decode_state(statusword).value
+    except ValueError:
+        return None
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -190,7 +307,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"simulate": _cmd_simulate, "report": _cmd_report}
+COMMANDS = {"simulate": _cmd_simulate, "run": _cmd_run, "report": _cmd_report}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -65,6 +65,40 @@ def _positive_definite(m: Mat2) -> str | None:
     return None
 
 
+def _non_negative_all(v: tuple[int, ...]) -> str | None:
+    return None if all(x >= 0 for x in v) else "must be >= 0"
+
+
+def _priority(v: int) -> str | None:
+    return (
+        None if 0 <= v <= 99 else "must be 0 (no real-time priority) or a SCHED_FIFO priority 1..99"
+    )
+
+
+def _node_id(v: int) -> str | None:
+    return None if 1 <= v <= 127 else "a CANopen node id is 1..127"
+
+
+def _node_ids(v: tuple[int, int]) -> str | None:
+    if any(_node_id(x) for x in v):
+        return "a CANopen node id is 1..127"
+    return "the two drives need different node ids" if v[0] == v[1] else None
+
+
+def _u16_positive(v: int) -> str | None:
+    return None if 0 < v <= 0xFFFF else "must be 1..65535 (ms)"
+
+
+def _abort_option(v: int) -> str | None:
+    # 0x6007: 0 no action, 1 fault, 2 disable voltage, 3 quick stop
+    return None if 0 <= v <= 3 else "0x6007 abort connection option is 0..3"
+
+
+def _quick_stop_option(v: int) -> str | None:
+    # 0x605A: 0 disable drive, 1-2 stop then switch on disabled, 5-6 stop and stay
+    return None if v in (0, 1, 2, 5, 6) else "0x605A quick stop option is 0, 1, 2, 5 or 6"
+
+
 def checks(*fns: Check) -> dict[str, tuple[Check, ...]]:
     """Field metadata: the constraints a value must meet beyond its type."""
     return {"checks": fns}
@@ -106,9 +140,44 @@ class ControllerConfig:
     two_loop: TwoLoopGainsConfig
 
 
+Clock = Literal["realtime", "lockstep"]
+
+
 @dataclass(frozen=True)
 class LoopConfig:
     period_s: float = field(metadata=checks(_positive))
+    clock: Clock
+    feedback_timeout_s: float = field(metadata=checks(_positive))
+    lockstep_timeout_s: float = field(metadata=checks(_positive))
+    spin_s: float = field(metadata=checks(_non_negative))
+    realtime_priority: int = field(metadata=checks(_priority))
+    cpu_affinity: tuple[int, ...] = field(metadata=checks(_non_negative_all))
+    gc: Literal["default", "freeze", "disable"]
+    status_interval_s: float = field(metadata=checks(_positive))
+
+
+@dataclass(frozen=True)
+class DrivesConfig:
+    node_ids: IntPair = field(metadata=checks(_node_ids))
+    rated_torque_nm: Pair = field(metadata=checks(_positive))
+    heartbeat_period_ms: int = field(metadata=checks(_u16_positive))
+    heartbeat_timeout_ms: int = field(metadata=checks(_u16_positive))
+    boot_timeout_s: float = field(metadata=checks(_positive))
+    sdo_timeout_s: float = field(metadata=checks(_positive))
+
+
+@dataclass(frozen=True)
+class MasterConfig:
+    node_id: int = field(metadata=checks(_node_id))
+    heartbeat_period_ms: int = field(metadata=checks(_u16_positive))
+    drive_consumer_timeout_ms: int = field(metadata=checks(_u16_positive))
+    abort_connection_option: int = field(metadata=checks(_abort_option))
+    quick_stop_option: int = field(metadata=checks(_quick_stop_option))
+
+
+@dataclass(frozen=True)
+class SimulatorConfig:
+    embedded: bool
 
 
 @dataclass(frozen=True)
@@ -149,6 +218,10 @@ class Config:
     plant: PlantSection
     limits: LimitsConfig
     run: RunConfig
+    bus: dict[str, Any]
+    drives: DrivesConfig
+    master: MasterConfig
+    simulator: SimulatorConfig
     source: str = dataclasses.field(default="defaults", compare=False)
 
     @property
@@ -374,6 +447,14 @@ def _convert_leaf(tp: Any, value: Any, fail: Callable[[str], ConfigError]) -> An
         if not any(value == c and type(value) is type(c) for c in choices):
             raise fail(f"must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
         return value
+    if origin is dict:
+        if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+            raise fail(f"must be a mapping of names to values, got {value!r}")
+        return dict(value)
+    if origin is tuple and get_args(tp)[1:] == (Ellipsis,):
+        if not isinstance(value, list):
+            raise fail(f"must be a list, got {value!r}")
+        return tuple(_convert_leaf(get_args(tp)[0], v, fail) for v in value)
     if origin is tuple:
         args = get_args(tp)
         if not isinstance(value, list) or len(value) != len(args):

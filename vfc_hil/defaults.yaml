@@ -30,6 +30,38 @@ controller:
 
 loop:
   period_s: 0.0025           # T: 400 Hz, the paper's sampling rate
+  clock: realtime            # realtime: SYNC every period on the wall clock; lockstep: as fast
+                             # as the arm answers, the simulated arm advancing exactly T a SYNC
+  feedback_timeout_s: 0.002  # realtime: both TPDOs must arrive this long after SYNC
+  lockstep_timeout_s: 1.0    # lockstep: the same bound, generous (a stalled process, not a late frame)
+  spin_s: 0.0003             # sleep until this long before each deadline, then spin on the clock
+  realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
+  cpu_affinity: []           # CPUs to pin the service to, e.g. [1]; [] leaves it free
+  gc: freeze                 # default | freeze (collect, then freeze the heap before the loop) | disable
+  status_interval_s: 0.25    # refresh of the live status line on a terminal
+
+bus:                         # handed to python-can's can.Bus(**bus) as it is: any interface works
+  interface: virtual         # e.g. socketcan with channel can0 and bitrate 1000000 on the bench
+  channel: vfc-hil
+
+drives:                      # two CiA 402 servo drives in cyclic synchronous torque mode
+  node_ids: [1, 2]           # joint 1, joint 2
+  rated_torque_nm: [50, 5]   # 0x6076: torques travel in per mille of it (0.05 and 0.005 N m steps)
+  heartbeat_period_ms: 100   # 0x1017 written into each drive
+  heartbeat_timeout_ms: 300  # the service stops when a drive's heartbeat is silent this long
+  boot_timeout_s: 5          # wait for each drive's boot-up (or heartbeat) this long
+  sdo_timeout_s: 0.5         # one SDO transfer
+
+master:                      # the service as a CANopen node
+  node_id: 100               # its heartbeat goes out on 0x700 + node_id
+  heartbeat_period_ms: 50
+  drive_consumer_timeout_ms: 200   # 0x1016 in each drive: it stops when the service is silent this long
+  abort_connection_option: 3       # 0x6007 on heartbeat loss: 1 fault, 2 disable voltage, 3 quick stop
+  quick_stop_option: 2             # 0x605A: 2 = stop, then switch on disabled
+
+simulator:
+  embedded: true             # run the simulated arm in this process on the same (virtual) bus;
+                             # false: real drives, or `firmware-sim --config FILE` in its own process
 
 plant:
   coulomb_friction: true     # the real arm has it; the controller does not compensate it

@@ -2,6 +2,9 @@
 
 Deterministic: the same configuration gives the same log, bit for bit. Each cycle k reads the
 encoders at t = kT, steps the controller, hands the torque to the plant and advances it by T.
+The torque is quantised as a CiA 402 drive receives it (per mille of its rated torque), and
+the plant's actuation delay stands for the synchronous RPDO, so that `vfc-hil run --lockstep`
+and this loop compute the same trajectory.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from firmware_sim.plant import plant_from_config
 
 from .build import build_controller, build_field
 from .config import Config
+from .protocols.cia402 import permille_to_torque, torque_to_permille
 from .samplelog import SampleLog
 
 ProgressFn = Callable[[int, int], None]
@@ -37,6 +41,7 @@ def simulate(
     controller = build_controller(cfg, field)
     plant = plant_from_config(cfg)
     period = cfg.loop.period_s
+    rated = cfg.drives.rated_torque_nm
     total = cfg.cycles
     k = 0
     try:
@@ -46,6 +51,12 @@ def simulate(
             if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
                 plant.command((0.0, 0.0))
                 return LoopOutcome("stopped", f"non-finite torque {tau} at cycle {k}", k)
+            # What a CiA 402 drive receives: per mille of its rated torque.
+            tau = (
+                permille_to_torque(torque_to_permille(tau[0], rated[0]), rated[0]),
+                permille_to_torque(torque_to_permille(tau[1], rated[1]), rated[1]),
+            )
+            step = step._replace(tau=tau)
             plant.command(tau)
             plant.advance(period)
             x = step.x

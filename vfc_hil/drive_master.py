@@ -1,0 +1,174 @@
+"""Start-up and shut-down of the CiA 402 drives over SDO and NMT, through the `canopen` library.
+
+Configure = communication up (reset, boot-up, SDO configuration, NMT start); activate = power up
+(shutdown -> switch on -> enable operation). The cyclic exchange is not here: the loop packs
+its PDOs with the codec, since canopen's PDO and 402 helpers are too slow for a 1 kHz loop.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import can
+import canopen
+from canopen.sdo.exceptions import SdoError
+
+from .config import Config
+from .protocols import cia402 as p
+
+# How often the statusword is polled over SDO while waiting for a state change.
+STATE_POLL_S = 0.005
+
+
+class DriveError(Exception):
+    """A drive did not do what the start-up or shut-down sequence asked; one line for the user."""
+
+
+@dataclass(frozen=True)
+class DriveInfo:
+    """What the service learnt from a drive at start-up; the cyclic path converts with it."""
+
+    node_id: int
+    rated_torque_nm: float  # 0x6076
+    counts_per_rev: int  # 0x608F: increments per motor revolution
+
+
+class DriveMaster:
+    """The service's CANopen side of start-up and shut-down, for the drives of one arm."""
+
+    def __init__(self, cfg: Config, bus: can.BusABC) -> None:
+        self.cfg = cfg
+        self.network = canopen.Network(bus)
+        self.nodes: dict[int, canopen.RemoteNode] = {}
+        self._booted: dict[int, threading.Event] = {}
+        for node_id in cfg.drives.node_ids:
+            node = canopen.RemoteNode(node_id, canopen.ObjectDictionary())  # type: ignore[no-untyped-call]
+            node.sdo.RESPONSE_TIMEOUT = cfg.drives.sdo_timeout_s
+            self.network.add_node(node)
+            event = threading.Event()
+            node.nmt.add_heartbeat_callback(_on_boot(event))
+            self.nodes[node_id] = node
+            self._booted[node_id] = event
+
+    # --- configure ---------------------------------------------------------------------------
+    def connect(self) -> None:
+        """Start canopen's receive thread (needed for SDO and boot-up) on the bus."""
+        self.network.connect()
+
+    def release_bus(self) -> None:
+        """Stop canopen's receive thread, so that the loop alone reads the bus."""
+        notifier = self.network.notifier
+        if notifier is not None:
+            notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
+            self.network.notifier = None
+
+    def configure(self) -> list[DriveInfo]:
+        """NMT reset communication, wait for boot-up, write the CST configuration, NMT start."""
+        infos = []
+        for node_id, node in self.nodes.items():
+            booted = self._booted[node_id]
+            booted.clear()
+            node.nmt.send_command(p.NmtCommand.RESET_COMMUNICATION)
+            if not booted.wait(self.cfg.drives.boot_timeout_s):
+                raise DriveError(
+                    f"drive {node_id} sent no boot-up within {self.cfg.drives.boot_timeout_s:g} s "
+                    "of an NMT reset communication (is it powered and on this bus?)"
+                )
+            infos.append(self._configure_one(node_id))
+        for node in self.nodes.values():
+            node.nmt.send_command(p.NmtCommand.START)
+        return infos
+
+    def _configure_one(self, node_id: int) -> DriveInfo:
+        m = self.cfg.master
+        consumer = p.heartbeat_consumer_entry(m.node_id, m.drive_consumer_timeout_ms)
+        writes: list[tuple[int, int, str, int, str]] = [
+            (p.OD_TARGET_TORQUE, 0, "<h", 0, "target torque"),
+            (p.OD_MODES_OF_OPERATION, 0, "<b", p.MODE_CST, "mode of operation"),
+            (p.OD_PRODUCER_HEARTBEAT_TIME, 0, "<H", self.cfg.drives.heartbeat_period_ms,
+             "producer heartbeat time"),
+            (p.OD_CONSUMER_HEARTBEAT_TIME, 1, "<I", consumer, "consumer heartbeat time"),
+            (p.OD_QUICK_STOP_OPTION, 0, "<h", m.quick_stop_option, "quick stop option"),
+            (p.OD_ABORT_CONNECTION_OPTION, 0, "<h", m.abort_connection_option,
+             "abort connection option"),
+        ]  # fmt: skip
+        for index, sub, fmt, value, name in writes:
+            self._download(node_id, index, sub, fmt, value, name)
+        mode = self._upload(node_id, p.OD_MODES_OF_OPERATION_DISPLAY, 0, "<b", "mode display")
+        if mode != p.MODE_CST:
+            raise DriveError(
+                f"drive {node_id} reports mode of operation {mode}, not CST ({p.MODE_CST})"
+            )
+        rated_mnm = self._upload(node_id, p.OD_RATED_TORQUE, 0, "<I", "rated torque")
+        res = p.OD_POSITION_ENCODER_RESOLUTION
+        increments = self._upload(node_id, res, 1, "<I", "encoder increments")
+        revolutions = self._upload(node_id, res, 2, "<I", "motor revolutions")
+        if rated_mnm == 0 or increments == 0 or revolutions == 0:
+            raise DriveError(
+                f"drive {node_id} reports rated torque {rated_mnm} mN m and encoder resolution "
+                f"{increments}/{revolutions}: zero is not usable"
+            )
+        return DriveInfo(node_id, rated_mnm / p.MNM_PER_NM, increments // revolutions)
+
+    # --- activate / deactivate ---------------------------------------------------------------
+    def enable(self) -> None:
+        """Walk every drive to OPERATION ENABLED with controlword writes over SDO."""
+        for node_id in self.nodes:
+            state = self.state(node_id)
+            for command in p.path_to_operation_enabled(state):
+                self.write_controlword(node_id, p.CONTROLWORD[command])
+                state = self._wait_state(node_id, p.next_state(state, command))
+
+    def state(self, node_id: int) -> p.State:
+        return p.decode_state(self._upload(node_id, p.OD_STATUSWORD, 0, "<H", "statusword"))
+
+    def write_controlword(self, node_id: int, controlword: int) -> None:
+        self._download(node_id, p.OD_CONTROLWORD, 0, "<H", controlword, "controlword")
+
+    def _wait_state(self, node_id: int, want: p.State) -> p.State:
+        deadline = time.monotonic() + self.cfg.drives.sdo_timeout_s
+        while True:
+            state = self.state(node_id)
+            if state is want:
+                return state
+            if time.monotonic() > deadline:
+                raise DriveError(f"drive {node_id} is in '{state.value}', expected '{want.value}'")
+            time.sleep(STATE_POLL_S)
+
+    def nmt_stop(self) -> None:
+        """NMT stop to every drive: PDOs off, the drive quiet but for its heartbeat."""
+        for node in self.nodes.values():
+            node.nmt.send_command(p.NmtCommand.STOP)
+
+    # --- SDO with one-line errors ----------------------------------------------------------
+    def _download(
+        self, node_id: int, index: int, sub: int, fmt: str, value: int, name: str
+    ) -> None:
+        try:
+            self.nodes[node_id].sdo.download(index, sub, struct.pack(fmt, value))
+        except (SdoError, can.CanError, struct.error) as exc:
+            raise DriveError(
+                f"drive {node_id}: SDO write of {name} (0x{index:04X}:{sub}) failed: {exc}"
+            ) from None
+
+    def _upload(self, node_id: int, index: int, sub: int, fmt: str, name: str) -> int:
+        try:
+            data = self.nodes[node_id].sdo.upload(index, sub)
+            value: int = struct.unpack_from(fmt, data)[0]
+        except (SdoError, can.CanError, struct.error) as exc:
+            raise DriveError(
+                f"drive {node_id}: SDO read of {name} (0x{index:04X}:{sub}) failed: {exc}"
+            ) from None
+        return value
+
+
+def _on_boot(event: threading.Event) -> Callable[[int], None]:
+    def callback(state: int) -> None:
+        if state == p.NmtState.BOOT_UP:
+            event.set()
+
+    return callback

@@ -1,0 +1,268 @@
+"""The cyclic loop: the one place that owns time, sends SYNC and decides deadlines.
+
+Each cycle: wait for the cycle's deadline (real time: sleep until shortly before it, then spin;
+lockstep: none), send SYNC, collect every drive's TPDO within the feedback deadline, step the
+controller on the encoder counts, send each drive its RPDO. The loop alone reads the bus while
+it runs, so every frame (TPDO, EMCY, heartbeat) is seen in order by one thread.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+
+from .controllers import Controller, ControlStep
+from .drive_master import DriveInfo
+from .fields import VelocityField
+from .protocols import cia402 as p
+from .samplelog import SampleLog
+
+Clock = Callable[[], float]
+StatusFn = Callable[[float, ControlStep, float, float], None]  # t, step, e_c, lateness_s
+
+ENABLE = p.CONTROLWORD[p.Command.ENABLE_OPERATION]
+QUICK_STOP = p.CONTROLWORD[p.Command.QUICK_STOP]
+DISABLE_VOLTAGE = p.CONTROLWORD[p.Command.DISABLE_VOLTAGE]
+ENABLED_MASK, ENABLED_VALUE = p.STATUSWORD_PATTERN[p.State.OPERATION_ENABLED]
+
+
+class LoopStop(Exception):
+    """A reason to leave the loop and stop the drives; the message is the one-line reason."""
+
+
+@dataclass
+class Timing:
+    """Per-cycle figures, in seconds; summarised into summary.json's `timing`."""
+
+    lateness: list[float] = field(default_factory=list)  # SYNC sent minus its deadline
+    compute: list[float] = field(default_factory=list)  # last TPDO in to last RPDO out
+    deadline_misses: int = 0  # cycles whose RPDOs left after the next SYNC's deadline
+
+
+@dataclass
+class LoopResult:
+    outcome: str  # completed | stopped | interrupted
+    stop_reason: str | None
+    cycles: int
+    timing: Timing
+    statuswords: dict[int, int]
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    period_s: float
+    cycles: int
+    lockstep: bool
+    feedback_timeout_s: float
+    spin_s: float
+    master_node_id: int
+    heartbeat_period_s: float
+    status_interval_s: float
+    shutdown_cycles: int
+
+
+class CyclicLoop:
+    """SYNC -> TPDOs -> controller -> RPDOs, for the drives described by `drives`."""
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        settings: LoopSettings,
+        controller: Controller,
+        field: VelocityField,
+        drives: list[DriveInfo],
+        log: SampleLog,
+        clock: Clock = time.perf_counter,
+        status: StatusFn | None = None,
+    ) -> None:
+        self.bus = bus
+        self.s = settings
+        self.controller = controller
+        self.field = field
+        self.drives = drives
+        self.log = log
+        self.clock = clock
+        self.status = status
+        self.timing = Timing()
+        self.statuswords: dict[int, int] = {d.node_id: 0 for d in drives}
+        self._unwrap = [p.PositionUnwrapper() for _ in drives]
+        self._tpdo_index = {p.TPDO1_BASE + d.node_id: i for i, d in enumerate(drives)}
+        self._emcy_node = {p.EMCY_BASE + d.node_id: d.node_id for d in drives}
+        self._heartbeat_node = {p.HEARTBEAT_BASE + d.node_id: d.node_id for d in drives}
+        self.last_heartbeat: dict[int, float] = {}
+        self._sync = can.Message(arbitration_id=p.SYNC_ID, is_extended_id=False, data=b"")
+        self._heartbeat = can.Message(
+            arbitration_id=p.HEARTBEAT_BASE + settings.master_node_id,
+            is_extended_id=False,
+            data=p.encode_heartbeat(p.NmtState.OPERATIONAL),
+        )
+        self._rpdo = [
+            can.Message(arbitration_id=p.RPDO1_BASE + d.node_id, is_extended_id=False, dlc=4)
+            for d in drives
+        ]
+
+    # --- one cycle's pieces ------------------------------------------------------------------
+    def _wait_until(self, deadline: float) -> None:
+        clock = self.clock
+        coarse = deadline - self.s.spin_s - clock()
+        if coarse > 0.0:
+            time.sleep(coarse)
+        while clock() < deadline:
+            pass
+
+    def _collect(self, cycle: int, until: float) -> list[tuple[int, int, int]]:
+        """Every drive's TPDO of this cycle (statusword, position, torque), or LoopStop."""
+        got: list[tuple[int, int, int] | None] = [None] * len(self.drives)
+        missing = len(self.drives)
+        recv = self.bus.recv
+        clock = self.clock
+        while missing:
+            left = until - clock()
+            msg = recv(left if left > 0.0 else 0.0)
+            if msg is None:
+                if clock() >= until:
+                    absent = [d.node_id for d, g in zip(self.drives, got, strict=True) if g is None]
+                    names = ", ".join(str(n) for n in absent)
+                    raise LoopStop(f"no TPDO from drive {names} at cycle {cycle}")
+                continue
+            cob = msg.arbitration_id
+            i = self._tpdo_index.get(cob)
+            if i is not None:
+                try:
+                    frame = p.decode_tpdo(msg.data)
+                except ValueError as exc:
+                    raise LoopStop(f"drive {self.drives[i].node_id}: bad TPDO: {exc}") from None
+                if got[i] is None:
+                    missing -= 1
+                got[i] = frame
+            else:
+                self._other_frame(cob, msg)
+        return got  # type: ignore[return-value]
+
+    def _other_frame(self, cob: int, msg: can.Message) -> None:
+        node = self._emcy_node.get(cob)
+        if node is not None:
+            try:
+                emcy = p.Emergency.decode(msg.data)
+            except ValueError:
+                raise LoopStop(f"drive {node}: malformed EMCY {msg.data.hex()}") from None
+            if not emcy.is_reset:
+                raise LoopStop(
+                    f"drive {node}: EMCY 0x{emcy.error_code:04X} "
+                    f"(error register 0x{emcy.error_register:02X})"
+                )
+            return
+        node = self._heartbeat_node.get(cob)
+        if node is not None:
+            self.last_heartbeat[node] = self.clock()
+
+    def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
+        send = self.bus.send
+        for msg, permille in zip(self._rpdo, torques_permille, strict=True):
+            msg.data = bytearray(p.encode_rpdo(controlword, permille))
+            send(msg)
+
+    # --- the loop ----------------------------------------------------------------------------
+    def run(self) -> LoopResult:
+        s = self.s
+        period = s.period_s
+        clock = self.clock
+        timing = self.timing
+        rated = [d.rated_torque_nm for d in self.drives]
+        field_error = self.field.contour_error
+        next_heartbeat = 0.0
+        next_status = 0.0
+        t0 = clock()
+        cycle = 0
+        try:
+            for cycle in range(s.cycles):
+                deadline = t0 + cycle * period
+                if not s.lockstep:
+                    self._wait_until(deadline)
+                self.bus.send(self._sync)
+                t_sync = clock()
+                if s.lockstep:
+                    deadline = t_sync
+                lateness = t_sync - deadline
+                if t_sync >= next_heartbeat:
+                    self.bus.send(self._heartbeat)
+                    next_heartbeat = t_sync + s.heartbeat_period_s
+                frames = self._collect(cycle, deadline + s.feedback_timeout_s)
+                t_in = clock()
+                counts = []
+                for i, (sw, pos, _) in enumerate(frames):
+                    self.statuswords[self.drives[i].node_id] = sw
+                    if sw & ENABLED_MASK != ENABLED_VALUE:
+                        state = p.decode_state(sw)
+                        raise LoopStop(
+                            f"drive {self.drives[i].node_id} left operation enabled: "
+                            f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
+                        )
+                    counts.append(self._unwrap[i](pos))
+                step = self.controller.step((counts[0], counts[1]))
+                tau = step.tau
+                if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+                    raise LoopStop(f"non-finite torque {tau} at cycle {cycle}")
+                permille = [p.torque_to_permille(tau[i], rated[i]) for i in range(len(rated))]
+                self._send_rpdos(ENABLE, permille)
+                t_out = clock()
+                timing.lateness.append(lateness)
+                timing.compute.append(t_out - t_in)
+                if not s.lockstep and t_out > deadline + period:
+                    timing.deadline_misses += 1
+                sent = ControlStep(
+                    step.q, step.qd, step.x, step.xd, step.v,
+                    (p.permille_to_torque(permille[0], rated[0]),
+                     p.permille_to_torque(permille[1], rated[1])),
+                    step.saturated,
+                )  # fmt: skip
+                t = cycle * period if s.lockstep else t_sync - t0
+                e_c = field_error(step.x[0], step.x[1])
+                self.log.append(t, cycle, sent, e_c, math.hypot(step.xd[0], step.xd[1]))
+                if self.status is not None and t_out >= next_status:
+                    self.status(t, step, e_c, lateness)
+                    next_status = t_out + s.status_interval_s
+        except LoopStop as stop:
+            self.shut_down()
+            return LoopResult("stopped", str(stop), cycle, timing, dict(self.statuswords))
+        except ArithmeticError as exc:  # a singular Jacobian, the field's centre
+            self.shut_down()
+            return LoopResult(
+                "stopped", f"{exc} at cycle {cycle}", cycle, timing, dict(self.statuswords)
+            )
+        except KeyboardInterrupt:
+            self.shut_down()
+            return LoopResult("interrupted", "interrupted", cycle, timing, dict(self.statuswords))
+        self.shut_down()
+        return LoopResult("completed", None, s.cycles, timing, dict(self.statuswords))
+
+    def shut_down(self) -> None:
+        """Zero torque and quick stop at once, then disable voltage: cycle by cycle, bounded.
+
+        A synchronous RPDO acts at the next SYNC, so the stop is carried by a few more cycles;
+        they are not logged. A drive that does not answer does not hold the stop up.
+        """
+        zero = [0] * len(self.drives)
+        period = self.s.period_s
+        for controlword in (QUICK_STOP, DISABLE_VOLTAGE):
+            self._send_rpdos(controlword, zero)
+            for _ in range(self.s.shutdown_cycles):
+                self.bus.send(self._sync)
+                try:
+                    frames = self._collect(
+                        -1, self.clock() + max(period, self.s.feedback_timeout_s)
+                    )
+                except LoopStop:
+                    break
+                for d, (sw, _, _) in zip(self.drives, frames, strict=True):
+                    self.statuswords[d.node_id] = sw
+                states = {p.decode_state(sw) for sw in self.statuswords.values()}
+                if controlword == QUICK_STOP and p.State.OPERATION_ENABLED not in states:
+                    break
+                if states <= {p.State.SWITCH_ON_DISABLED, p.State.FAULT}:
+                    break
+                self._send_rpdos(controlword, zero)

@@ -1,0 +1,56 @@
+"""Process settings for a real-time loop: SCHED_FIFO, CPU affinity, garbage collector.
+
+Each is optional and each refusal is a warning, not an error: without CAP_SYS_NICE the loop
+still runs, with a p99 lateness of about 150 us instead of about 1 us (DESIGN.md section 5).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import os
+from collections.abc import Iterator
+
+from .config import LoopConfig
+
+
+@contextlib.contextmanager
+def realtime_settings(loop: LoopConfig, warn: list[str]) -> Iterator[None]:
+    """Apply the loop's settings to the calling thread and process, and undo them after."""
+    policy = None
+    if loop.realtime_priority > 0:
+        try:
+            policy = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(loop.realtime_priority))
+        except (PermissionError, OSError, AttributeError) as exc:
+            warn.append(
+                f"SCHED_FIFO priority {loop.realtime_priority} refused ({exc}); running without "
+                "real-time priority (grant CAP_SYS_NICE or run as root for it)"
+            )
+            policy = None
+    affinity = None
+    if loop.cpu_affinity:
+        try:
+            affinity = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, set(loop.cpu_affinity))
+        except (OSError, ValueError, AttributeError) as exc:
+            warn.append(f"CPU affinity {list(loop.cpu_affinity)} refused ({exc}); not pinned")
+            affinity = None
+    gc_was_enabled = gc.isenabled()
+    if loop.gc == "freeze":
+        gc.collect()
+        gc.freeze()
+    elif loop.gc == "disable":
+        gc.collect()
+        gc.disable()
+    try:
+        yield
+    finally:
+        if loop.gc == "freeze":
+            gc.unfreeze()
+        if gc_was_enabled:
+            gc.enable()
+        if affinity is not None:
+            os.sched_setaffinity(0, affinity)
+        if policy is not None:
+            os.sched_setscheduler(0, policy[0], policy[1])

@@ -1,0 +1,168 @@
+"""`vfc-hil run`: the service over CAN, from opening the bus to the last NMT stop.
+
+Configure (bus, drives over SDO/NMT), activate (enable), run the cyclic loop, deactivate
+(quick stop, disable, NMT stop), and always leave a complete run directory behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+
+from .build import build_controller, build_field
+from .config import Config, ConfigError
+from .controllers import ControlStep
+from .drive_master import DriveError, DriveMaster
+from .loop import CyclicLoop, LoopResult, LoopSettings, Timing
+from .realtime import realtime_settings
+from .samplelog import SampleLog
+
+US_PER_S = 1e6
+SHUTDOWN_CYCLES = 5  # cycles allowed for each step of the stop (quick stop, disable voltage)
+
+
+class BusError(Exception):
+    """The CAN bus could not be opened; one line for the user."""
+
+
+@dataclass
+class RunOutcome:
+    result: LoopResult
+    warnings: list[str]
+
+
+def check_can_config(cfg: Config, source: str) -> None:
+    """What a run over CAN needs beyond what `simulate` does."""
+    if cfg.plant.actuation_delay_cycles != 1:
+        raise ConfigError(
+            source,
+            "plant.actuation_delay_cycles",
+            "must be 1 for a run over CAN: a synchronous RPDO acts at the next SYNC",
+        )
+    if cfg.simulator.embedded and cfg.bus.get("interface") != "virtual":
+        raise ConfigError(
+            source,
+            "simulator.embedded",
+            f"the embedded simulated arm needs bus.interface: virtual, not "
+            f"{cfg.bus.get('interface')!r}; run `firmware-sim --config FILE` beside the service",
+        )
+
+
+def open_bus(cfg: Config) -> can.BusABC:
+    try:
+        return can.Bus(**cfg.bus)
+    except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
+        desc = ", ".join(f"{k}={v}" for k, v in cfg.bus.items())
+        raise BusError(f"cannot open CAN bus ({desc}): {exc}") from None
+
+
+@contextlib.contextmanager
+def _can_logger(cfg: Config, path: Path | None) -> Iterator[None]:
+    """Record every frame on the bus from a bus instance of its own, off the loop's thread."""
+    if path is None:
+        yield
+        return
+    bus = open_bus(cfg)
+    writer = can.Logger(path)  # format from the suffix: .log is candump -L
+    notifier = can.Notifier(bus, [writer])
+    try:
+        yield
+    finally:
+        notifier.stop()
+        writer.stop()
+        bus.shutdown()
+
+
+@contextlib.contextmanager
+def _embedded_arm(cfg: Config, lockstep: bool) -> Iterator[Any]:
+    if not cfg.simulator.embedded:
+        yield None
+        return
+    from firmware_sim.node import SimulatedArm
+
+    arm = SimulatedArm(cfg, open_bus(cfg), "lockstep" if lockstep else "realtime")
+    try:
+        yield arm
+    finally:
+        arm.stop()
+
+
+def run_over_can(
+    cfg: Config,
+    log: SampleLog,
+    lockstep: bool,
+    can_log: Path | None = None,
+    status: Callable[[float, ControlStep, float, float], None] | None = None,
+) -> RunOutcome:
+    warnings: list[str] = []
+    bus = open_bus(cfg)
+    try:
+        with _can_logger(cfg, can_log), _embedded_arm(cfg, lockstep) as arm:
+            master = DriveMaster(cfg, bus)
+            master.connect()
+            if arm is not None:
+                arm.start()
+            try:
+                infos = master.configure()
+                master.enable()
+            except DriveError as exc:
+                master.release_bus()
+                return RunOutcome(LoopResult("stopped", str(exc), 0, Timing(), {}), warnings)
+            master.release_bus()
+            field = build_field(cfg)
+            controller = build_controller(
+                cfg, field, counts_per_rev=(infos[0].counts_per_rev, infos[1].counts_per_rev)
+            )
+            settings = LoopSettings(
+                period_s=cfg.loop.period_s,
+                cycles=cfg.cycles,
+                lockstep=lockstep,
+                feedback_timeout_s=(
+                    cfg.loop.lockstep_timeout_s if lockstep else cfg.loop.feedback_timeout_s
+                ),
+                spin_s=cfg.loop.spin_s,
+                master_node_id=cfg.master.node_id,
+                heartbeat_period_s=cfg.master.heartbeat_period_ms / 1000.0,
+                status_interval_s=cfg.loop.status_interval_s,
+                shutdown_cycles=SHUTDOWN_CYCLES,
+            )
+            loop = CyclicLoop(bus, settings, controller, field, infos, log, status=status)
+            with realtime_settings(cfg.loop, warnings):
+                result = loop.run()
+            master.nmt_stop()
+    finally:
+        bus.shutdown()
+    return RunOutcome(result, warnings)
+
+
+def timing_summary(timing: Timing) -> dict[str, Any]:
+    def pct(values: list[float], q: float) -> float | None:
+        if not values:
+            return None
+        ordered = sorted(values)
+        return ordered[min(len(ordered) - 1, int(q * len(ordered)))] * US_PER_S
+
+    return {
+        "lateness_us": {
+            "p50": pct(timing.lateness, 0.5),
+            "p99": pct(timing.lateness, 0.99),
+            "max": max(timing.lateness) * US_PER_S if timing.lateness else None,
+        },
+        "deadline_misses": timing.deadline_misses,
+        "compute_us": {"p50": pct(timing.compute, 0.5), "p99": pct(timing.compute, 0.99)},
+    }
+
+
+def status_line(t: float, step: ControlStep, e_c: float, lateness: float) -> None:
+    speed = (step.xd[0] ** 2 + step.xd[1] ** 2) ** 0.5
+    sys.stderr.write(
+        f"\r  t {t:7.2f} s   e_C {e_c * 1e3:+8.3f} mm   speed {speed:.4f} m/s   "
+        f"tau {step.tau[0]:+7.2f} {step.tau[1]:+6.2f} N m   lateness {lateness * US_PER_S:6.0f} us"
+    )
+    sys.stderr.flush()
