@@ -84,7 +84,7 @@ def test_int32_wrap_and_unwrap() -> None:
     assert p.to_int32(2**31) == -(2**31)
     assert p.to_int32(-(2**31) - 1) == 2**31 - 1
     unwrap = p.PositionUnwrapper()
-    true_positions = [2**31 - 10, 2**31 + 5, 2**31 + 2**20, 2**32 + 7, 2**31 + 1, 2**30, -5,
+    true_positions = [2**31 - 10, 2**31 + 5, 2**31 + 2**20, 2**32 + 7, 2**31 + 2**29, 2**30, -5,
                       -(2**31) - 3]  # fmt: skip
     assert [unwrap(p.to_int32(x)) for x in true_positions] == true_positions
 
