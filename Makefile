@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-stamp
 RUN_DIR ?= runs/paper
 CONFIG ?= configs/arm.yaml
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint unit socketcan system-packages bench clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11) and "Python >= 3.11 is needed")'
@@ -16,9 +16,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	@touch $(STAMP)
 
+# The paper's experiment, in real time at 400 Hz over CAN against the embedded simulated arm.
 run: $(STAMP)
-	$(BIN)/vfc-hil simulate --config $(CONFIG) --controller inverse_dynamics --out $(RUN_DIR)/inverse_dynamics
-	$(BIN)/vfc-hil simulate --config $(CONFIG) --controller two_loop --out $(RUN_DIR)/two_loop
+	$(BIN)/vfc-hil run --config $(CONFIG) --controller inverse_dynamics --out $(RUN_DIR)/inverse_dynamics
+	$(BIN)/vfc-hil run --config $(CONFIG) --controller two_loop --out $(RUN_DIR)/two_loop
 	$(BIN)/vfc-hil report $(RUN_DIR)/inverse_dynamics $(RUN_DIR)/two_loop --out $(RUN_DIR)/comparison
 
 lint: $(STAMP)
@@ -26,11 +27,22 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
-test: lint
-	$(BIN)/pytest
+# Debian packages for virtual SocketCAN (user-mode Linux); needs root, a no-op once installed.
+system-packages:
+	@tools/system-packages.sh
+
+unit: $(STAMP)
+	$(BIN)/pytest -m "not socketcan"
+
+# The SocketCAN tests need vcan0: inside user-mode Linux where the kernel has no CAN.
+socketcan: $(STAMP) system-packages
+	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(BIN)):$$PATH tools/uml-vcan -- pytest -m socketcan tests/socketcan
+
+test: lint unit socketcan
 
 bench: $(STAMP)
 	$(BIN)/python tools/bench_controller.py
+	$(BIN)/python tools/bench_loop.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

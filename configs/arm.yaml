@@ -3,7 +3,12 @@
 # The simulated plant has Coulomb friction; the controller compensates viscous friction only,
 # as on the real arm, which leaves a steady-state contouring error of about 4 mm.
 #
-#   vfc-hil simulate --config configs/arm.yaml [--controller two_loop]
+#   vfc-hil run --config configs/arm.yaml [--controller two_loop] [--lockstep]
+#   vfc-hil simulate --config configs/arm.yaml        (the same loop offline, no bus)
+#
+# `run` drives two CiA 402 drives over CAN in real time at 400 Hz; here they are the simulated
+# arm, embedded in the service on a virtual bus. On the bench, change only the bus section
+# (e.g. interface: socketcan, channel: can0) and set simulator.embedded: false.
 #
 # Every key is documented in vfc_hil/defaults.yaml; keys left out take those defaults.
 arm:
@@ -31,6 +36,18 @@ controller:
 
 loop:
   period_s: 0.0025
+  clock: realtime
+
+bus:
+  interface: virtual
+  channel: vfc-hil
+
+drives:
+  node_ids: [1, 2]
+  rated_torque_nm: [50, 5]
+
+simulator:
+  embedded: true
 
 plant:
   coulomb_friction: true

@@ -1,1 +1,1 @@
-"""The simulated arm that stands in for the hardware: rigid-body plant and, later, its drives."""
+"""The simulated arm that stands in for the hardware: rigid-body plant, CiA 402 drives, bus."""

@@ -1,0 +1,67 @@
+# The paper's experiment (Moreno & Kelly 2002, section 3) on the CICESE direct-drive arm:
+# trace a circle of radius 0.2 m about (0.318, 0.318) m at 0.1 m/s, starting at x(0) = (0.636, 0).
+# The simulated plant has Coulomb friction; the controller compensates viscous friction only,
+# as on the real arm, which leaves a steady-state contouring error of about 4 mm.
+#
+# The same as arm.yaml over SocketCAN (vcan0), with the simulated arm in its own process, as the
+# real drives would be:
+#
+#   firmware-sim --config configs/arm-socketcan.yaml &
+#   vfc-hil run --config configs/arm-socketcan.yaml [--lockstep]
+#
+# (firmware-sim takes --lockstep too: both sides must agree on the clock.) Where the kernel has
+# no CAN, tools/uml-vcan -- COMMAND runs both inside user-mode Linux with vcan0 up.
+#
+# Every key is documented in vfc_hil/defaults.yaml; keys left out take those defaults.
+arm:
+  name: cicese
+  preset: cicese
+
+field:
+  kind: circle
+  center_m: [0.318, 0.318]
+  radius_m: 0.2
+  speed_mps: 0.1
+  blend_width_m: 0.02
+  direction: ccw
+
+controller:
+  kind: inverse_dynamics
+  friction_compensation: viscous
+  inverse_dynamics:
+    kp: [2000, 2000]
+    kv: [20, 20]
+  two_loop:
+    kp: [250, 250]
+    kv: [30, 30]
+    k: [25, 25]
+
+loop:
+  period_s: 0.0025
+  clock: realtime
+
+bus:
+  interface: socketcan
+  channel: vcan0
+
+drives:
+  node_ids: [1, 2]
+  rated_torque_nm: [50, 5]
+
+simulator:
+  embedded: false            # the simulated arm is its own process: firmware-sim --config FILE
+
+plant:
+  coulomb_friction: true
+  encoder_counts_per_rev: [1024000, 655360]
+  initial_q_deg: [45, 90]
+  substeps: 4
+  actuation_delay_cycles: 1
+
+limits:
+  torque_nm: [150, 15]
+
+run:
+  duration_s: 20
+  steady_state_from_s: 10
+  settle_band_m: 0.005

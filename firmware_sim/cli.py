@@ -1,0 +1,113 @@
+"""The `firmware-sim` command: the simulated arm's two drives on a CAN bus, in their own process.
+
+This is how the simulation meets the service across processes (SocketCAN, socketcand, ...), as
+real drives would. Exit codes: 0 stopped by SIGINT or SIGTERM; 2 a usage, configuration or bus
+error (one line on stderr, never a traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any, Final
+
+import can
+
+from vfc_hil.config import Clock, Config, ConfigError, load_config
+
+from .node import SimulatedArm
+
+PROG: Final = "firmware-sim"
+EXIT_OK: Final = 0
+EXIT_USAGE: Final = 2
+STOP_SIGNALS: Final = (signal.SIGINT, signal.SIGTERM)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Simulate the arm's two CiA 402 servo drives (cyclic synchronous torque) "
+        "and its rigid-body dynamics on the CAN bus of the configuration, until SIGINT or "
+        "SIGTERM. Start it before `vfc-hil run` with `simulator.embedded: false`.",
+        epilog="Exit codes: 0 stopped by a signal, 2 usage, configuration or bus error.",
+    )
+    p.add_argument(
+        "--config",
+        "-c",
+        metavar="FILE",
+        type=Path,
+        help="YAML configuration laid over the packaged defaults (default: the defaults alone); "
+        "the sections used are bus, drives, plant, arm and loop",
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance the arm exactly loop.period_s per SYNC (deterministic) instead of by the "
+        "wall-clock time between SYNCs; default: loop.clock of the configuration",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="KEY.PATH=VALUE",
+        action="append",
+        default=[],
+        help="override one configuration key, e.g. --set bus.channel=vcan0; repeatable",
+    )
+    return p
+
+
+def _describe_bus(bus: dict[str, Any]) -> str:
+    return " ".join(str(bus[k]) for k in ("interface", "channel") if bus.get(k) is not None)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        cfg: Config = load_config(args.config, args.overrides)
+    except ConfigError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    clock: Clock = "lockstep" if args.lockstep else cfg.loop.clock
+    try:
+        bus = can.Bus(**cfg.bus)
+    except (can.CanError, ImportError, OSError, TypeError, ValueError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(
+            f"{PROG}: error: cannot open the CAN bus ({_describe_bus(cfg.bus)}): {message}",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
+    arm = SimulatedArm(cfg, bus, clock)  # owns the bus from here: stop() shuts it down
+    try:
+        arm.start()
+        ids = ", ".join(str(i) for i in cfg.drives.node_ids)
+        print(
+            f"{PROG}: drives {ids} on {_describe_bus(cfg.bus)}, {clock} clock; Ctrl-C to stop",
+            file=sys.stderr,
+            flush=True,
+        )
+        stop.wait()  # a signal's handler sets it
+    except can.CanError as exc:  # e.g. the boot-up could not be sent: the interface is down
+        print(f"{PROG}: error: CAN bus ({_describe_bus(cfg.bus)}): {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        arm.stop()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

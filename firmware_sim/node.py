@@ -1,0 +1,529 @@
+"""The simulated arm on the bus: two CiA 402 drives of one rigid-body plant, as CANopen nodes.
+
+python `canopen` provides what it does well, one `LocalNode` per drive built from the shipped
+EDS: SDO server, NMT slave, boot-up and heartbeat producer (0x1017). What `LocalNode` does not do
+is done here, packing with the codec (`vfc_hil.protocols.cia402`): ignore PDOs outside NMT
+OPERATIONAL, apply the synchronous RPDO at the next SYNC (the one period of actuation delay of a
+real drive, so the plant itself has none), answer each SYNC with the TPDO, consume the master's
+heartbeat. Frame handlers run on canopen's receive thread, the heartbeat watchdog on its own; one
+lock guards the drives and the plant for both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import threading
+import time
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from types import TracebackType
+from typing import Final, get_args
+
+import can
+import canopen
+from canopen import SdoAbortedError
+from canopen.objectdictionary import ODVariable
+from canopen.sdo.constants import ABORT_INVALID_VALUE
+
+from vfc_hil.config import Clock, Config
+from vfc_hil.protocols.cia402 import (
+    EMCY_BASE,
+    EMCY_GENERIC,
+    HEARTBEAT_BASE,
+    NMT_ID,
+    OD_ABORT_CONNECTION_OPTION,
+    OD_CONSUMER_HEARTBEAT_TIME,
+    OD_CONTROLWORD,
+    OD_ERROR_CODE,
+    OD_ERROR_REGISTER,
+    OD_MODES_OF_OPERATION,
+    OD_MODES_OF_OPERATION_DISPLAY,
+    OD_POSITION_ACTUAL,
+    OD_POSITION_ENCODER_RESOLUTION,
+    OD_PRODUCER_HEARTBEAT_TIME,
+    OD_QUICK_STOP_OPTION,
+    OD_RATED_TORQUE,
+    OD_STATUSWORD,
+    OD_TARGET_TORQUE,
+    OD_TORQUE_ACTUAL,
+    RPDO1_BASE,
+    SYNC_ID,
+    TPDO1_BASE,
+    NmtCommand,
+    NmtState,
+    decode_heartbeat,
+    decode_heartbeat_consumer_entry,
+    decode_rpdo,
+    encode_tpdo,
+    to_int32,
+)
+
+from .drive import SimDrive
+from .plant import ArmPlant, plant_from_config
+
+log = logging.getLogger(__name__)
+
+CLOCKS: Final = get_args(Clock)
+EDS_PATH: Final = Path(__file__).with_name("cia402_drive.eds")
+
+WATCHDOG_POLL_S: Final = 0.002  # heartbeat consumer check: a loss is seen within timeout + this
+NOTIFIER_POLL_S: Final = 0.05  # canopen's receive thread checks its stop flag this often
+THREAD_JOIN_TIMEOUT_S: Final = 2.0  # stop() waits at most this long for the watchdog
+# Realtime: a longer gap between two SYNCs (a stalled master) is integrated as this long, so one
+# late SYNC cannot stall the receive thread in a very long integration.
+MAX_REALTIME_STEP_S: Final = 1.0
+MS_PER_S: Final = 1000.0
+ENCODER_MOTOR_REVOLUTIONS: Final = 1  # 0x608F sub 2: the encoder counts per joint revolution
+SUB_ENCODER_INCREMENTS: Final = 1  # 0x608F sub-indices
+SUB_MOTOR_REVOLUTIONS: Final = 2
+SUB_CONSUMER_1: Final = 1  # 0x1016 sub 1: the one heartbeat consumer entry
+COMMUNICATION_PROFILE: Final = range(0x1000, 0x2000)  # what NMT reset communication restores
+
+# NMT state after each command (CiA 301); resets end in PRE-OPERATIONAL after the boot-up.
+NMT_NEXT: Final[dict[NmtCommand, NmtState]] = {
+    NmtCommand.START: NmtState.OPERATIONAL,
+    NmtCommand.STOP: NmtState.STOPPED,
+    NmtCommand.ENTER_PRE_OPERATIONAL: NmtState.PRE_OPERATIONAL,
+    NmtCommand.RESET_NODE: NmtState.PRE_OPERATIONAL,
+    NmtCommand.RESET_COMMUNICATION: NmtState.PRE_OPERATIONAL,
+}
+# The command that puts canopen's NmtSlave into each steady state (to keep it agreeing with us).
+NMT_ENTER: Final[dict[NmtState, NmtCommand]] = {
+    NmtState.OPERATIONAL: NmtCommand.START,
+    NmtState.STOPPED: NmtCommand.STOP,
+    NmtState.PRE_OPERATIONAL: NmtCommand.ENTER_PRE_OPERATIONAL,
+}
+NMT_FRAME_LENGTH: Final = 2
+NMT_ALL_NODES: Final = 0  # NMT node id 0 addresses every node
+SDO_FRAME_LENGTH: Final = 8  # CiA 301: an SDO frame always has 8 bytes
+SYNC_FRAME_LENGTH: Final = 0
+
+Frames = list[tuple[int, bytes]]
+FrameHandler = Callable[[int, bytearray, float], None]
+
+
+@dataclasses.dataclass
+class _Consumer:
+    """One drive's heartbeat consumer (0x1016 sub 1); watching starts at the first heartbeat."""
+
+    producer_id: int = 0
+    timeout_s: float = 0.0
+    last_seen_s: float | None = None
+    expired: bool = False
+
+    @property
+    def enabled(self) -> bool:
+        return self.producer_id != 0 and self.timeout_s > 0.0
+
+
+@dataclasses.dataclass
+class _Endpoint:
+    """One drive as a node: its canopen LocalNode, its SimDrive, what the bus told it."""
+
+    node_id: int
+    joint: int
+    node: canopen.LocalNode
+    drive: SimDrive
+    nmt: NmtState = NmtState.BOOT_UP
+    pending: tuple[int, int] | None = None  # (controlword, target torque) of the last RPDO
+    consumer: _Consumer = dataclasses.field(default_factory=_Consumer)
+
+
+class SimulatedArm:
+    """The two drives of one simulated arm, as CANopen nodes on `bus`.
+
+    A SYNC advances the plant by the time since the previous one: exactly `cfg.loop.period_s`
+    with the `lockstep` clock, the wall-clock time with `realtime`. The first SYNC of a cyclic
+    phase (after start, or after no drive was NMT OPERATIONAL: the arm was held, like a brake)
+    advances nothing, so that its TPDO reports the state at t = 0 and a lockstep run equals the
+    offline simulation sample for sample. Torques are latched at SYNC: the plant holds, until
+    the next SYNC, what the drives produce once that SYNC's RPDOs are applied; the TPDO reports
+    exactly that torque.
+    """
+
+    def __init__(self, cfg: Config, bus: can.BusABC, clock: Clock) -> None:
+        if clock not in CLOCKS:
+            raise ValueError(f"clock is one of {', '.join(CLOCKS)}, got {clock!r}")
+        self._cfg = cfg
+        self._clock = clock
+        self._bus = bus
+        # The one-period actuation delay comes from the synchronous RPDO, not from the plant.
+        no_delay = dataclasses.replace(cfg.plant, actuation_delay_cycles=0)
+        self.plant: ArmPlant = plant_from_config(dataclasses.replace(cfg, plant=no_delay))
+        self.network = canopen.Network(bus)
+        self.network.NOTIFIER_CYCLE = NOTIFIER_POLL_S
+        self.stats: dict[str, int] = {
+            "malformed": 0,  # frames of a wrong length or content, ignored
+            "ignored_pdo": 0,  # RPDOs outside NMT OPERATIONAL
+            "heartbeat_lost": 0,  # consumer timeouts
+            "send_errors": 0,  # frames the bus refused
+            "errors": 0,  # exceptions in a handler (each faults the drives)
+        }
+        # Re-entrant: canopen calls back into the SDO read callback from inside our locked
+        # sections (entering PRE-OPERATIONAL reads 0x1017 through the SDO server).
+        self._lock = threading.RLock()
+        self._stop_event = threading.Event()
+        self._watchdog: threading.Thread | None = None
+        self._started = False
+        self._stopped = False
+        self._sync_count = 0
+        self._last_sync_s: float | None = None
+        self._endpoints: dict[int, _Endpoint] = {}
+        self._by_rpdo: dict[int, _Endpoint] = {}
+        self._heartbeat_ids: set[int] = set()
+        for joint, node_id in enumerate(cfg.drives.node_ids):
+            node = canopen.LocalNode(node_id, str(EDS_PATH))
+            end = _Endpoint(node_id, joint, node, SimDrive(cfg.drives.rated_torque_nm[joint]))
+            node.add_read_callback(partial(self._on_sdo_read, end))  # type: ignore[no-untyped-call]
+            node.add_write_callback(partial(self._on_sdo_write, end))  # type: ignore[no-untyped-call]
+            self.network.add_node(node)
+            # NMT and SDO requests pass through our handlers first (length checks, our NMT
+            # state as the authority), which then feed canopen's. Never remove these nodes from
+            # the network: canopen's remove_network() would look for its own subscriptions.
+            self.network.unsubscribe(NMT_ID, node.nmt.on_command)
+            self.network.unsubscribe(node.sdo.rx_cobid, node.sdo.on_request)
+            self.network.subscribe(node.sdo.rx_cobid, self._guard(partial(self._on_sdo, end)))
+            self._set_boot_values(end)
+            self._endpoints[node_id] = end
+            self._by_rpdo[RPDO1_BASE + node_id] = end
+            self.network.subscribe(RPDO1_BASE + node_id, self._guard(self._on_rpdo))
+        self.network.subscribe(SYNC_ID, self._guard(self._on_sync))
+        self.network.subscribe(NMT_ID, self._guard(self._on_nmt))
+
+    # --- what tests look at ------------------------------------------------------------------
+    @property
+    def drives(self) -> dict[int, SimDrive]:
+        """Node id -> its drive (a reset node gives a fresh one)."""
+        return {node_id: end.drive for node_id, end in self._endpoints.items()}
+
+    @property
+    def sync_count(self) -> int:
+        """SYNC frames received, in any NMT state."""
+        return self._sync_count
+
+    def nmt_state(self, node_id: int) -> NmtState:
+        return self._endpoints[node_id].nmt
+
+    # --- lifecycle ---------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start receiving, send each drive's boot-up, enter PRE-OPERATIONAL, start the watchdog."""
+        if self._started or self._stopped:
+            raise RuntimeError("a SimulatedArm starts once")
+        self._started = True
+        self.network.connect()
+        with self._lock:
+            for end in self._endpoints.values():
+                self._boot(end)
+        self._watchdog = threading.Thread(
+            target=self._watch, name="firmware-sim heartbeat watchdog", daemon=True
+        )
+        self._watchdog.start()
+
+    def stop(self) -> None:
+        """Stop the watchdog, the heartbeats and the receive thread; shut the bus down."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._stop_event.set()
+        if self._watchdog is not None:
+            self._watchdog.join(THREAD_JOIN_TIMEOUT_S)
+            if self._watchdog.is_alive():
+                log.error("heartbeat watchdog did not stop within %s s", THREAD_JOIN_TIMEOUT_S)
+        for end in self._endpoints.values():
+            end.node.nmt.stop_heartbeat()  # type: ignore[no-untyped-call]
+        try:
+            self.network.disconnect()  # stops the notifier, shuts the bus down
+        except Exception:  # the receive thread's own failure, re-raised by canopen's check()
+            log.exception("the CAN receive thread had failed")
+
+    def __enter__(self) -> SimulatedArm:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
+    # --- boot and NMT ------------------------------------------------------------------------
+    def _set_boot_values(self, end: _Endpoint) -> None:
+        """Power-on values from the configuration: the heartbeat producer time 0x1017."""
+        od = end.node.object_dictionary[OD_PRODUCER_HEARTBEAT_TIME]
+        assert isinstance(od, ODVariable)
+        raw = od.encode_raw(self._cfg.drives.heartbeat_period_ms)
+        end.node.data_store.setdefault(OD_PRODUCER_HEARTBEAT_TIME, {})[0] = raw
+
+    def _boot(self, end: _Endpoint) -> None:
+        """Boot-up (0x700 + id, 00), then PRE-OPERATIONAL with the heartbeat producer running."""
+        end.nmt = NmtState.PRE_OPERATIONAL
+        end.pending = None
+        end.consumer = _Consumer()
+        nmt = end.node.nmt
+        nmt.send_command(NmtCommand.RESET_NODE)  # canopen sends the boot-up in this state
+        nmt.send_command(NmtCommand.ENTER_PRE_OPERATIONAL)  # starts the 0x1017 heartbeat
+
+    def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        command: NmtCommand | None = None
+        if len(data) == NMT_FRAME_LENGTH:
+            try:
+                command = NmtCommand(data[0])
+            except ValueError:
+                command = None
+        if command is None:
+            self.stats["malformed"] += 1
+            return
+        with self._lock:
+            for end in self._endpoints.values():
+                if data[1] in (NMT_ALL_NODES, end.node_id) and end.nmt is not NmtState.BOOT_UP:
+                    self._apply_nmt(end, command)
+
+    def _apply_nmt(self, end: _Endpoint, command: NmtCommand) -> None:
+        was_operational = end.nmt is NmtState.OPERATIONAL
+        new = NMT_NEXT[command]
+        if was_operational and new is not NmtState.OPERATIONAL:
+            end.drive.nmt_left_operational()
+        if command is NmtCommand.RESET_NODE:
+            end.drive = SimDrive(self._cfg.drives.rated_torque_nm[end.joint])
+            end.node.data_store.clear()
+        elif command is NmtCommand.RESET_COMMUNICATION:
+            for index in [i for i in end.node.data_store if i in COMMUNICATION_PROFILE]:
+                del end.node.data_store[index]
+        if command in (NmtCommand.RESET_NODE, NmtCommand.RESET_COMMUNICATION):
+            self._set_boot_values(end)
+            self._boot(end)
+            return
+        end.nmt = new
+        if new is not NmtState.OPERATIONAL:
+            end.pending = None
+        end.node.nmt.send_command(NMT_ENTER[new])
+
+    # --- cyclic path -------------------------------------------------------------------------
+    def _on_rpdo(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        end = self._by_rpdo[can_id]
+        try:
+            values = decode_rpdo(data)
+        except ValueError:
+            self.stats["malformed"] += 1
+            return
+        with self._lock:
+            if end.nmt is not NmtState.OPERATIONAL:
+                self.stats["ignored_pdo"] += 1
+                return
+            end.pending = values
+
+    def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        """Advance the plant, apply the pending RPDOs, latch the torques, answer with TPDOs."""
+        now = time.perf_counter()
+        if len(data) != SYNC_FRAME_LENGTH:
+            self.stats["malformed"] += 1
+            return
+        frames: Frames = []
+        with self._lock:
+            self._sync_count += 1
+            ends = list(self._endpoints.values())
+            for end in ends:
+                end.drive.sync()
+            active = [end for end in ends if end.nmt is NmtState.OPERATIONAL]
+            if not active:
+                self._last_sync_s = None  # the arm is held until the cyclic phase resumes
+                return
+            self.plant.advance(self._sync_step(now))
+            for end in active:
+                if end.pending is not None:
+                    controlword, torque = end.pending
+                    end.pending = None
+                    emcy = end.drive.write_controlword(controlword)
+                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+                    end.drive.write_target_torque(torque)
+            self.plant.command((ends[0].drive.torque_nm, ends[1].drive.torque_nm))
+            counts = self.plant.encoder_counts()
+            for end in active:
+                drive = end.drive
+                payload = encode_tpdo(
+                    drive.statusword, to_int32(counts[end.joint]), drive.torque_permille
+                )
+                frames.append((TPDO1_BASE + end.node_id, payload))
+        self._send(frames)
+
+    def _sync_step(self, now: float) -> float:
+        """The time since the previous SYNC of this cyclic phase: none at its first SYNC."""
+        last, self._last_sync_s = self._last_sync_s, now
+        if last is None:
+            return 0.0
+        if self._clock == "lockstep":
+            return self._cfg.loop.period_s
+        return min(now - last, MAX_REALTIME_STEP_S)
+
+    # --- heartbeat consumer ------------------------------------------------------------------
+    def _on_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        now = time.perf_counter()
+        try:
+            decode_heartbeat(data)  # any state, boot-up included, shows the producer alive
+        except ValueError:
+            self.stats["malformed"] += 1
+            return
+        producer = can_id - HEARTBEAT_BASE
+        with self._lock:
+            for end in self._endpoints.values():
+                consumer = end.consumer
+                if consumer.enabled and consumer.producer_id == producer:
+                    consumer.last_seen_s = now
+                    consumer.expired = False
+
+    def _set_consumer(self, end: _Endpoint, entry: int) -> None:
+        producer, timeout_ms = decode_heartbeat_consumer_entry(entry)
+        end.consumer = _Consumer(producer, timeout_ms / MS_PER_S)
+        cob_id = HEARTBEAT_BASE + producer
+        if end.consumer.enabled and cob_id not in self._heartbeat_ids:
+            self._heartbeat_ids.add(cob_id)
+            self.network.subscribe(cob_id, self._guard(self._on_heartbeat))
+
+    def _watch(self) -> None:
+        """Poll the consumers; a silence longer than the timeout while OPERATIONAL is a loss."""
+        while not self._stop_event.wait(WATCHDOG_POLL_S):
+            try:
+                self._check_heartbeats(time.perf_counter())
+            except Exception:
+                self._internal_error("heartbeat watchdog")
+
+    def _check_heartbeats(self, now: float) -> None:
+        frames: Frames = []
+        with self._lock:
+            for end in self._endpoints.values():
+                consumer = end.consumer
+                if (
+                    end.nmt is NmtState.OPERATIONAL
+                    and consumer.enabled
+                    and consumer.last_seen_s is not None
+                    and not consumer.expired
+                    and now - consumer.last_seen_s > consumer.timeout_s
+                ):
+                    consumer.expired = True
+                    self.stats["heartbeat_lost"] += 1
+                    emcy = end.drive.heartbeat_lost()
+                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+        self._send(frames)
+
+    # --- SDO: the object dictionary values the drive owns -------------------------------------
+    def _on_sdo(self, end: _Endpoint, can_id: int, data: bytearray, timestamp: float) -> None:
+        if len(data) != SDO_FRAME_LENGTH:
+            self.stats["malformed"] += 1
+            return
+        end.node.sdo.on_request(can_id, data, timestamp)  # type: ignore[no-untyped-call]
+
+    def _on_sdo_read(
+        self, end: _Endpoint, *, index: int, subindex: int, od: ODVariable
+    ) -> int | None:
+        """Live values for canopen's SDO server; None leaves it to the EDS or the stored value."""
+        read = _DRIVE_READS.get(index)
+        if read is not None:
+            with self._lock:
+                return read(end.drive)
+        if index == OD_POSITION_ACTUAL:
+            with self._lock:
+                return to_int32(self.plant.encoder_counts()[end.joint])
+        if index == OD_POSITION_ENCODER_RESOLUTION:
+            if subindex == SUB_ENCODER_INCREMENTS:
+                return self._cfg.plant.encoder_counts_per_rev[end.joint]
+            if subindex == SUB_MOTOR_REVOLUTIONS:
+                return ENCODER_MOTOR_REVOLUTIONS
+        return None
+
+    def _on_sdo_write(
+        self, end: _Endpoint, *, index: int, subindex: int, od: ODVariable, data: bytes
+    ) -> None:
+        """Writes the drive acts on; a value it rejects aborts the SDO transfer."""
+        if index not in _DRIVE_WRITES:
+            return
+        value = od.decode_raw(data)
+        assert isinstance(value, int)
+        frames: Frames = []
+        with self._lock:
+            drive = end.drive
+            try:
+                if index == OD_CONTROLWORD:
+                    emcy = drive.write_controlword(value)
+                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+                elif index == OD_MODES_OF_OPERATION:
+                    drive.write_mode(value)
+                elif index == OD_TARGET_TORQUE:
+                    drive.write_target_torque(value)
+                elif index == OD_QUICK_STOP_OPTION:
+                    drive.write_quick_stop_option(value)
+                elif index == OD_ABORT_CONNECTION_OPTION:
+                    drive.write_abort_connection_option(value)
+                elif index == OD_CONSUMER_HEARTBEAT_TIME and subindex == SUB_CONSUMER_1:
+                    self._set_consumer(end, value)
+            except ValueError as exc:
+                log.info(
+                    "node %d rejects 0x%04X:%02X = %r: %s", end.node_id, index, subindex, value, exc
+                )
+                raise SdoAbortedError(ABORT_INVALID_VALUE) from None
+        self._send(frames)
+
+    # --- sending and failures ----------------------------------------------------------------
+    def _send(self, frames: Frames) -> None:
+        for can_id, data in frames:
+            message = can.Message(arbitration_id=can_id, data=data, is_extended_id=False)
+            try:
+                with self.network.send_lock:
+                    self._bus.send(message)
+            except can.CanError as exc:
+                self.stats["send_errors"] += 1
+                log.warning("cannot send 0x%03X: %s", can_id, exc)
+
+    def _guard(self, handler: FrameHandler) -> FrameHandler:
+        """A handler never raises into the receive thread: a bug there faults the drives."""
+
+        def guarded(can_id: int, data: bytearray, timestamp: float) -> None:
+            try:
+                handler(can_id, data, timestamp)
+            except Exception:
+                self._internal_error(f"handler of 0x{can_id:03X}")
+
+        return guarded
+
+    def _internal_error(self, where: str) -> None:
+        log.exception("firmware-sim: internal error in the %s; the drives fault", where)
+        frames: Frames = []
+        try:
+            with self._lock:
+                self.stats["errors"] += 1
+                for end in self._endpoints.values():
+                    emcy = end.drive.fault(EMCY_GENERIC)
+                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+            self._send(frames)
+        except Exception:
+            log.exception("firmware-sim: cannot fault the drives")
+
+
+# Objects the drive answers from its own state.
+_DRIVE_READS: Final[dict[int, Callable[[SimDrive], int]]] = {
+    OD_ERROR_REGISTER: lambda d: d.error_register,
+    OD_ERROR_CODE: lambda d: d.error_code,
+    OD_CONTROLWORD: lambda d: d.controlword,
+    OD_STATUSWORD: lambda d: d.statusword,
+    OD_MODES_OF_OPERATION: lambda d: d.mode,
+    OD_MODES_OF_OPERATION_DISPLAY: lambda d: d.mode_display,
+    OD_TARGET_TORQUE: lambda d: d.target_torque_permille,
+    OD_TORQUE_ACTUAL: lambda d: d.torque_permille,
+    OD_QUICK_STOP_OPTION: lambda d: d.quick_stop_option,
+    OD_ABORT_CONNECTION_OPTION: lambda d: int(d.abort_connection_option),
+    OD_RATED_TORQUE: lambda d: d.rated_torque_mnm,
+}
+# Objects whose writes the drive acts on (the rest the EDS and canopen's store handle).
+_DRIVE_WRITES: Final = frozenset(
+    {
+        OD_CONTROLWORD,
+        OD_MODES_OF_OPERATION,
+        OD_TARGET_TORQUE,
+        OD_QUICK_STOP_OPTION,
+        OD_ABORT_CONNECTION_OPTION,
+        OD_CONSUMER_HEARTBEAT_TIME,
+    }
+)

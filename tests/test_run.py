@@ -1,0 +1,129 @@
+"""`vfc-hil run` end to end: the service and the embedded simulated arm on a virtual bus."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+from tests.conftest import CONFIGS
+from vfc_hil.cli import main
+from vfc_hil.protocols import cia402 as p
+from vfc_hil.samplelog import read_samples
+
+SHORT = ("--duration", "2", "--set", "run.steady_state_from_s=1")
+
+
+def run_cli(tmp_path: Path, *args: str, expect: int = 0, out: str = "run") -> dict[str, Any]:
+    """`vfc-hil run` in-process on a virtual channel of its own; returns summary.json."""
+    out_dir = tmp_path / out
+    channel = f"vfc-test-{uuid.uuid4().hex[:8]}"
+    argv = ["run", "--config", str(CONFIGS / "arm.yaml"), "--out", str(out_dir), "--no-figures",
+            "--set", f"bus.channel={channel}", *args]  # fmt: skip
+    assert main(argv) == expect
+    summary: dict[str, Any] = json.loads((out_dir / "summary.json").read_text())
+    summary["_run_dir"] = str(out_dir)
+    return summary
+
+
+@pytest.mark.parametrize("controller", ["inverse_dynamics", "two_loop"])
+def test_lockstep_run_reproduces_the_paper(tmp_path: Path, controller: str) -> None:
+    s = run_cli(tmp_path, "--lockstep", "--controller", controller)
+    assert (s["command"], s["mode"], s["outcome"]) == ("run", "lockstep", "completed")
+    assert s["cycles"] == 8000
+    assert s["contour_error_m"]["initial"] == pytest.approx(-0.25, abs=1e-6)
+    assert 0.003 <= s["contour_error_m"]["peak_abs_ss"] <= 0.006
+    # The drives were stopped and disabled at the end.
+    assert {d["state"] for d in s["drives"].values()} == {p.State.SWITCH_ON_DISABLED.value}
+
+
+@pytest.mark.parametrize("controller", ["inverse_dynamics", "two_loop"])
+def test_lockstep_run_equals_the_offline_simulation(tmp_path: Path, controller: str) -> None:
+    """The bus adds nothing but what the protocol defines: same samples, bit for bit."""
+    args = ("--controller", controller, *SHORT)
+    run = run_cli(tmp_path, "--lockstep", *args, out="can")
+    sim_dir = tmp_path / "offline"
+    sim_args = ["simulate", "-c", str(CONFIGS / "arm.yaml"), "--out", str(sim_dir), "--no-figures"]
+    assert main([*sim_args, *args]) == 0
+    a = read_samples(Path(run["_run_dir"]) / "samples.csv")
+    b = read_samples(sim_dir / "samples.csv")
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
+    s = run_cli(tmp_path, "--lockstep", *SHORT)
+    timing = s["timing"]
+    assert set(timing) == {"lateness_us", "deadline_misses", "compute_us"}
+    assert set(timing["lateness_us"]) == {"p50", "p99", "max"}
+    assert set(timing["compute_us"]) == {"p50", "p99"}
+    assert timing["compute_us"]["p50"] > 0
+    assert set(s["drives"]) == {"1", "2"}
+
+
+def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
+    s = run_cli(tmp_path, "--duration", "1", "--set", "run.steady_state_from_s=0.5")
+    assert (s["mode"], s["outcome"], s["cycles"]) == ("realtime", "completed", 400)
+    t = read_samples(Path(s["_run_dir"]) / "samples.csv")["t"]
+    # SYNC times follow absolute deadlines: no drift over the run.
+    assert t[-1] == pytest.approx(399 * 0.0025, abs=2e-3)
+    assert s["timing"]["lateness_us"]["p50"] is not None
+
+
+def test_can_log_records_every_frame(tmp_path: Path) -> None:
+    log = tmp_path / "bus.log"
+    s = run_cli(tmp_path, "--lockstep", "--duration", "0.5", "--set", "run.steady_state_from_s=0",
+                "--can-log", str(log))  # fmt: skip
+    frames = list(can.LogReader(log))
+    ids = [m.arbitration_id for m in frames]
+    assert ids.count(p.SYNC_ID) >= s["cycles"]
+    assert ids.count(p.TPDO1_BASE + 1) >= s["cycles"]
+    rpdos = [bytes(m.data) for m in frames if m.arbitration_id == p.RPDO1_BASE + 2]
+    assert len(rpdos) >= s["cycles"]
+    assert all(len(d) == 4 for d in rpdos)
+    assert rpdos[0][:2] == b"\x0f\x00"  # enable operation in the cyclic phase
+    assert any(d[:2] == b"\x02\x00" for d in rpdos)  # the quick stop at the end
+    boot = [m for m in frames if m.arbitration_id == p.HEARTBEAT_BASE + 1 and m.data == b"\x00"]
+    assert boot
+
+
+def test_no_drive_on_the_bus_is_a_safe_stop(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    s = run_cli(tmp_path, "--lockstep", "--set", "simulator.embedded=false",
+                "--set", "drives.boot_timeout_s=0.2", expect=3)  # fmt: skip
+    assert s["outcome"] == "stopped"
+    assert "drive 1 sent no boot-up" in s["stop_reason"]
+    assert s["cycles"] == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("vfc-hil: stopped: drive 1 sent no boot-up")
+
+
+def test_embedded_simulator_needs_a_virtual_bus(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["run", "-c", str(CONFIGS / "arm.yaml"), "--out", str(tmp_path / "r"),
+            "--set", "bus.interface=socketcan", "--set", "bus.channel=vcan0"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("vfc-hil: error: ")
+    assert "simulator.embedded" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_bus_that_cannot_open_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["run", "-c", str(CONFIGS / "arm.yaml"), "--out", str(tmp_path / "r"),
+            "--set", "bus.interface=no-such-interface",
+            "--set", "simulator.embedded=false"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("vfc-hil: error: cannot open CAN bus")
+    assert not (tmp_path / "r").exists()

@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Benchmark: the real-time loop against the embedded simulated arm, and the lockstep speed.
+
+For each rate it runs `vfc-hil run` in real time (a child process, so that its CPU time can be
+measured) and prints the SYNC lateness p50/p99/max, the deadline misses and the CPU used, then
+a lockstep run's speed in simulated seconds per wall-clock second. The physical limit beside
+them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (DESIGN.md section 3).
+
+Targets on a 2-core machine: at 400 Hz no deadline miss and p99 lateness under 100 us; at 1 kHz
+under 0.1 % misses; lockstep at least 10 times faster than real time.
+
+    python tools/bench_loop.py [--config configs/arm.yaml] [--duration 20] [--priority 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+RATES_HZ = (400, 1000)
+P99_TARGET_US_400 = 100.0
+MISS_TARGET_1K = 0.001
+LOCKSTEP_TARGET = 10.0
+BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
+
+
+def run(
+    config: Path, out: Path, sets: list[str], lockstep: bool
+) -> tuple[dict[str, Any], float, float]:
+    """One `vfc-hil run`; returns its summary, wall time and CPU time (user + system)."""
+    argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(config), "--out", str(out),
+            "--no-figures", "--set", f"bus.channel=bench-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+    for s in sets:
+        argv += ["--set", s]
+    if lockstep:
+        argv.append("--lockstep")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=600)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        sys.exit(f"bench_loop: vfc-hil run failed ({proc.returncode}): {proc.stderr.strip()}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
+    return summary, wall, cpu
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=Path("configs/arm.yaml"))
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds of each real-time run")
+    ap.add_argument("--priority", type=int, default=0, help="SCHED_FIFO priority (0: none)")
+    args = ap.parse_args()
+    ok = True
+    base = [f"run.duration_s={args.duration}", f"run.steady_state_from_s={args.duration / 2}",
+            f"loop.realtime_priority={args.priority}"]  # fmt: skip
+    prio = args.priority or "off"
+    print(f"real time, embedded simulated arm, {args.duration:g} s per rate, "
+          f"SCHED_FIFO priority {prio}; bus limit ~{BUS_LIMIT_HZ} Hz")  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        for hz in RATES_HZ:
+            period = 1.0 / hz
+            sets = [*base, f"loop.period_s={period}", f"loop.feedback_timeout_s={0.8 * period}"]
+            s, wall, cpu = run(args.config, Path(tmp) / f"rt{hz}", sets, lockstep=False)
+            t = s["timing"]
+            lat = t["lateness_us"]
+            misses = t["deadline_misses"]
+            rate = misses / max(1, s["cycles"])
+            if hz == 400:
+                ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
+            else:
+                ok &= rate < MISS_TARGET_1K
+            print(
+                f"  {hz:5d} Hz  lateness p50 {lat['p50']:7.1f} us  p99 {lat['p99']:7.1f} us  "
+                f"max {lat['max']:8.1f} us  misses {misses} ({100 * rate:.3f} %)  "
+                f"compute p50 {t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % "
+                f"of one core  [{s['outcome']}]"
+            )
+        s, wall, _ = run(args.config, Path(tmp) / "lockstep", base, lockstep=True)
+        speed = s["duration_s"] / s["wall_s"]
+        ok &= speed >= LOCKSTEP_TARGET
+        print(f"  lockstep  {s['duration_s']:g} s simulated in {s['wall_s']:.2f} s: "
+              f"{speed:.1f} x real time (target >= {LOCKSTEP_TARGET:g} x)")  # fmt: skip
+    print("all targets met" if ok else "TARGET MISSED")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
