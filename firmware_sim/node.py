@@ -28,6 +28,7 @@ from canopen.objectdictionary import ODVariable
 from canopen.sdo.constants import ABORT_INVALID_VALUE
 
 from vfc_hil.config import Clock, Config
+from vfc_hil.frames import frame
 from vfc_hil.protocols.cia402 import (
     EMCY_BASE,
     EMCY_GENERIC,
@@ -68,7 +69,7 @@ log = logging.getLogger(__name__)
 CLOCKS: Final = get_args(Clock)
 EDS_PATH: Final = Path(__file__).with_name("cia402_drive.eds")
 
-WATCHDOG_POLL_S: Final = 0.002  # heartbeat consumer check: a loss is seen within timeout + this
+WATCHDOG_POLL_S: Final = 0.01  # heartbeat consumer check: a loss is seen within timeout + this
 NOTIFIER_POLL_S: Final = 0.05  # canopen's receive thread checks its stop flag this often
 THREAD_JOIN_TIMEOUT_S: Final = 2.0  # stop() waits at most this long for the watchdog
 # Realtime: a longer gap between two SYNCs (a stalled master) is integrated as this long, so one
@@ -469,7 +470,7 @@ class SimulatedArm:
     # --- sending and failures ----------------------------------------------------------------
     def _send(self, frames: Frames) -> None:
         for can_id, data in frames:
-            message = can.Message(arbitration_id=can_id, data=data, is_extended_id=False)
+            message = frame(can_id, data)
             try:
                 with self.network.send_lock:
                     self._bus.send(message)

@@ -36,10 +36,6 @@ class PlantConfig:
     actuation_delay_cycles: int = 0
 
 
-def _sgn(x: float) -> float:
-    return (x > 0.0) - (x < 0.0)
-
-
 class ArmPlant:
     """The arm's state, advanced in time under a held torque, read back through encoders."""
 
@@ -61,8 +57,8 @@ class ArmPlant:
         self._d = m2 * lc2 * lc2 + i2
         self._g1 = g0 * (m1 * lc1 + m2 * self._l1)
         self._g2 = g0 * m2 * lc2
-        self._fv = a.viscous_friction_nms
-        self._fc = a.coulomb_friction_nm if config.coulomb_friction else (0.0, 0.0)
+        self._fv1, self._fv2 = a.viscous_friction_nms
+        self._fc1, self._fc2 = a.coulomb_friction_nm if config.coulomb_friction else (0.0, 0.0)
         self._counts_per_rad = (
             config.counts_per_rev[0] / TWO_PI,
             config.counts_per_rev[1] / TWO_PI,
@@ -94,26 +90,34 @@ class ArmPlant:
         )
 
     # --- dynamics ----------------------------------------------------------------------------
-    def derivative(self, s: State, tau: tuple[float, float]) -> State:
-        q1, q2, w1, w2 = s
+    def acceleration(
+        self, q1: float, q2: float, w1: float, w2: float, tau1: float, tau2: float
+    ) -> tuple[float, float]:
+        """Joint accelerations: M(q)^-1 (tau - c(q, qd) - g(q) - f(qd))."""
         c2 = math.cos(q2)
+        bc2 = self._b * c2
         h = self._b * math.sin(q2)
-        m11 = self._a + 2.0 * self._b * c2
-        m12 = self._d + self._b * c2
+        m11 = self._a + 2.0 * bc2
+        m12 = self._d + bc2
         m22 = self._d
-        s12 = math.sin(q1 + q2)
-        # Coriolis and centrifugal torques, gravity, friction.
+        g12 = self._g2 * math.sin(q1 + q2)
+        # Coriolis and centrifugal torques, gravity, friction (sign(0) = 0).
         r1 = (
-            tau[0]
+            tau1
             + h * (2.0 * w1 * w2 + w2 * w2)
             - self._g1 * math.sin(q1)
-            - self._g2 * s12
-            - self._fv[0] * w1
-            - self._fc[0] * _sgn(w1)
+            - g12
+            - self._fv1 * w1
+            - self._fc1 * ((w1 > 0.0) - (w1 < 0.0))
         )
-        r2 = tau[1] - h * w1 * w1 - self._g2 * s12 - self._fv[1] * w2 - self._fc[1] * _sgn(w2)
+        r2 = tau2 - h * w1 * w1 - g12 - self._fv2 * w2 - self._fc2 * ((w2 > 0.0) - (w2 < 0.0))
         det = m11 * m22 - m12 * m12
-        return (w1, w2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+    def derivative(self, s: State, tau: tuple[float, float]) -> State:
+        q1, q2, w1, w2 = s
+        a1, a2 = self.acceleration(q1, q2, w1, w2, tau[0], tau[1])
+        return (w1, w2, a1, a2)
 
     def advance(self, dt: float) -> None:
         """Integrate over dt under the held torque, in equal RK4 sub-steps of at most the max."""
@@ -121,22 +125,25 @@ class ArmPlant:
             return
         n = max(1, math.ceil(dt / self.config.max_substep_s - 1e-9))
         h = dt / n
-        tau = self._tau
-        f = self.derivative
-        s = self.state
+        hh = 0.5 * h
+        h6 = h / 6.0
+        t1, t2 = self._tau
+        acc = self.acceleration
+        q1, q2, w1, w2 = self.state
         for _ in range(n):
-            k1 = f(s, tau)
-            k2 = f(_axpy(s, 0.5 * h, k1), tau)
-            k3 = f(_axpy(s, 0.5 * h, k2), tau)
-            k4 = f(_axpy(s, h, k3), tau)
-            h6 = h / 6.0
-            s = (
-                s[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-                s[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-                s[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-                s[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-            )
-        self.state = s
+            # Classic RK4 on (q, w) with dq/dt = w, dw/dt = acc(q, w), stage by stage.
+            a11, a12 = acc(q1, q2, w1, w2, t1, t2)
+            v21, v22 = w1 + hh * a11, w2 + hh * a12
+            a21, a22 = acc(q1 + hh * w1, q2 + hh * w2, v21, v22, t1, t2)
+            v31, v32 = w1 + hh * a21, w2 + hh * a22
+            a31, a32 = acc(q1 + hh * v21, q2 + hh * v22, v31, v32, t1, t2)
+            v41, v42 = w1 + h * a31, w2 + h * a32
+            a41, a42 = acc(q1 + h * v31, q2 + h * v32, v41, v42, t1, t2)
+            q1 += h6 * (w1 + 2.0 * v21 + 2.0 * v31 + v41)
+            q2 += h6 * (w2 + 2.0 * v22 + 2.0 * v32 + v42)
+            w1 += h6 * (a11 + 2.0 * a21 + 2.0 * a31 + a41)
+            w2 += h6 * (a12 + 2.0 * a22 + 2.0 * a32 + a42)
+        self.state = (q1, q2, w1, w2)
         self.time_s += dt
 
     def energy(self) -> float:
@@ -148,10 +155,6 @@ class ArmPlant:
         kinetic = 0.5 * (m11 * w1 * w1 + 2.0 * m12 * w1 * w2 + self._d * w2 * w2)
         potential = self._g1 * (1.0 - math.cos(q1)) + self._g2 * (1.0 - math.cos(q1 + q2))
         return kinetic + potential
-
-
-def _axpy(s: State, a: float, k: State) -> State:
-    return (s[0] + a * k[0], s[1] + a * k[1], s[2] + a * k[2], s[3] + a * k[3])
 
 
 def plant_from_config(cfg: Config) -> ArmPlant:

@@ -137,3 +137,16 @@ def test_reset_forgets_the_previous_sample_and_integrators(make) -> None:
     ctrl.reset()
     b = [ctrl.step(counts(0.78, 1.57)), ctrl.step(counts(0.781, 1.569))]
     assert a == b
+
+
+@pytest.mark.parametrize("make", [inverse_dynamics, two_loop])
+def test_a_lost_sample_spans_the_euler_difference_and_integrators(make) -> None:
+    """After a lost sample the velocity is the difference over 2T, and xi integrates 2T."""
+    ctrl = moving(make())
+    xi = np.array(ctrl.xi)
+    step = ctrl.step(counts(0.782, 1.568), periods=2)
+    rad = (2 * math.pi / CPR[0], 2 * math.pi / CPR[1])
+    dq = np.subtract(counts(0.782, 1.568), counts(0.78, 1.57)) * rad
+    np.testing.assert_allclose(step.qd, dq / (2 * T), rtol=1e-12)
+    ev = np.subtract(step.v, step.xd)
+    np.testing.assert_allclose(ctrl.xi, xi + 2 * T * ev, rtol=1e-12)

@@ -59,7 +59,11 @@ def test_lockstep_run_equals_the_offline_simulation(tmp_path: Path, controller: 
 def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
     s = run_cli(tmp_path, "--lockstep", *SHORT)
     timing = s["timing"]
-    assert set(timing) == {"lateness_us", "deadline_misses", "compute_us"}
+    assert set(timing) == {
+        "lateness_us", "deadline_misses", "feedback_misses", "compute_us", "feedback_us",
+        "loop_s",
+    }  # fmt: skip
+    assert timing["deadline_misses"] == timing["feedback_misses"] == 0
     assert set(timing["lateness_us"]) == {"p50", "p99", "max"}
     assert set(timing["compute_us"]) == {"p50", "p99"}
     assert timing["compute_us"]["p50"] > 0

@@ -149,6 +149,7 @@ class LoopConfig:
     clock: Clock
     feedback_timeout_s: float = field(metadata=checks(_positive))
     lockstep_timeout_s: float = field(metadata=checks(_positive))
+    max_missed_cycles: int = field(metadata=checks(_non_negative))
     spin_s: float = field(metadata=checks(_non_negative))
     realtime_priority: int = field(metadata=checks(_priority))
     cpu_affinity: tuple[int, ...] = field(metadata=checks(_non_negative_all))

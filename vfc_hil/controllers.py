@@ -71,6 +71,7 @@ class _VelocityFieldController:
         self._limit = setup.torque_limit_nm
         self._fv = (model.fv1, model.fv2) if setup.compensate_viscous else (0.0, 0.0)
         self._q_prev: Vec2 | None = None
+        self._dt = setup.period_s  # time since the previous sample, for the integrators
         self.xi: Vec2 = (0.0, 0.0)
 
     def reset(self) -> None:
@@ -78,9 +79,11 @@ class _VelocityFieldController:
         self._q_prev = None
         self.xi = (0.0, 0.0)
 
-    def step(self, counts: tuple[int, int]) -> ControlStep:
+    def step(self, counts: tuple[int, int], periods: int = 1) -> ControlStep:
+        """One sample; `periods` > 1 when samples were lost since the previous one."""
         m = self.model
-        t = self.period_s
+        t = self.period_s if periods == 1 else self.period_s * periods
+        self._dt = t
         q1 = counts[0] * self._rad_per_count[0]
         q2 = counts[1] * self._rad_per_count[1]
         prev = self._q_prev
@@ -216,7 +219,7 @@ class TwoLoopVFC(_VelocityFieldController):
         # e_v = qd_des - qd; u = qdd_des + Kv e_v + Kp z; z <- z + T e_v
         ev1 = qdes1 - qd1
         ev2 = qdes2 - qd2
-        t = self.period_s
+        t = self._dt
         self.z = (z1 + t * ev1, z2 + t * ev2)
         return (
             jinv[0] * r1 + jinv[1] * r2 + kv[0] * ev1 + kv[1] * ev2 + kp[0] * z1 + kp[1] * z2,

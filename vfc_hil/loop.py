@@ -18,6 +18,7 @@ import can
 from .controllers import Controller, ControlStep
 from .drive_master import DriveInfo
 from .fields import VelocityField
+from .frames import frame
 from .protocols import cia402 as p
 from .samplelog import SampleLog
 
@@ -34,13 +35,20 @@ class LoopStop(Exception):
     """A reason to leave the loop and stop the drives; the message is the one-line reason."""
 
 
+class FeedbackMissing(LoopStop):
+    """Not every TPDO of this cycle arrived by its deadline."""
+
+
 @dataclass
 class Timing:
     """Per-cycle figures, in seconds; summarised into summary.json's `timing`."""
 
     lateness: list[float] = field(default_factory=list)  # SYNC sent minus its deadline
     compute: list[float] = field(default_factory=list)  # last TPDO in to last RPDO out
-    deadline_misses: int = 0  # cycles whose RPDOs left after the next SYNC's deadline
+    feedback: list[float] = field(default_factory=list)  # SYNC out to the last TPDO in
+    deadline_misses: int = 0  # cycles without feedback in time, or whose RPDOs left late
+    feedback_misses: int = 0  # cycles skipped for want of a TPDO within the deadline
+    loop_s: float = 0.0  # wall-clock time of the cyclic phase, first SYNC to last RPDO
 
 
 @dataclass
@@ -63,6 +71,7 @@ class LoopSettings:
     heartbeat_period_s: float
     status_interval_s: float
     shutdown_cycles: int
+    max_missed_cycles: int
 
 
 class CyclicLoop:
@@ -94,16 +103,11 @@ class CyclicLoop:
         self._emcy_node = {p.EMCY_BASE + d.node_id: d.node_id for d in drives}
         self._heartbeat_node = {p.HEARTBEAT_BASE + d.node_id: d.node_id for d in drives}
         self.last_heartbeat: dict[int, float] = {}
-        self._sync = can.Message(arbitration_id=p.SYNC_ID, is_extended_id=False, data=b"")
-        self._heartbeat = can.Message(
-            arbitration_id=p.HEARTBEAT_BASE + settings.master_node_id,
-            is_extended_id=False,
-            data=p.encode_heartbeat(p.NmtState.OPERATIONAL),
+        self._sync = frame(p.SYNC_ID)
+        self._heartbeat = frame(
+            p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
         )
-        self._rpdo = [
-            can.Message(arbitration_id=p.RPDO1_BASE + d.node_id, is_extended_id=False, dlc=4)
-            for d in drives
-        ]
+        self._rpdo = [frame(p.RPDO1_BASE + d.node_id, bytes(4)) for d in drives]
 
     # --- one cycle's pieces ------------------------------------------------------------------
     def _wait_until(self, deadline: float) -> None:
@@ -127,7 +131,7 @@ class CyclicLoop:
                 if clock() >= until:
                     absent = [d.node_id for d, g in zip(self.drives, got, strict=True) if g is None]
                     names = ", ".join(str(n) for n in absent)
-                    raise LoopStop(f"no TPDO from drive {names} at cycle {cycle}")
+                    raise FeedbackMissing(f"no TPDO from drive {names} at cycle {cycle}")
                 continue
             cob = msg.arbitration_id
             i = self._tpdo_index.get(cob)
@@ -142,6 +146,15 @@ class CyclicLoop:
             else:
                 self._other_frame(cob, msg)
         return got  # type: ignore[return-value]
+
+    def _drain(self) -> None:
+        """Take what arrived since the last cycle: late TPDOs of a missed cycle are stale and
+        dropped, EMCY and heartbeats are handled, so that every TPDO after SYNC is fresh."""
+        recv = self.bus.recv
+        while (msg := recv(0.0)) is not None:
+            cob = msg.arbitration_id
+            if cob not in self._tpdo_index:
+                self._other_frame(cob, msg)
 
     def _other_frame(self, cob: int, msg: can.Message) -> None:
         node = self._emcy_node.get(cob)
@@ -168,6 +181,14 @@ class CyclicLoop:
 
     # --- the loop ----------------------------------------------------------------------------
     def run(self) -> LoopResult:
+        """Run every cycle, then stop the drives, whatever ended the cycles."""
+        t0 = self.clock()
+        try:
+            return self._cycles(t0)
+        finally:
+            self.timing.loop_s = self.clock() - t0
+
+    def _cycles(self, t0: float) -> LoopResult:
         s = self.s
         period = s.period_s
         clock = self.clock
@@ -176,22 +197,33 @@ class CyclicLoop:
         field_error = self.field.contour_error
         next_heartbeat = 0.0
         next_status = 0.0
-        t0 = clock()
+        missed = 0  # consecutive cycles without complete feedback
         cycle = 0
         try:
             for cycle in range(s.cycles):
                 deadline = t0 + cycle * period
+                self._drain()
                 if not s.lockstep:
                     self._wait_until(deadline)
+                t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
                 self.bus.send(self._sync)
-                t_sync = clock()
                 if s.lockstep:
                     deadline = t_sync
                 lateness = t_sync - deadline
                 if t_sync >= next_heartbeat:
                     self.bus.send(self._heartbeat)
                     next_heartbeat = t_sync + s.heartbeat_period_s
-                frames = self._collect(cycle, deadline + s.feedback_timeout_s)
+                try:
+                    frames = self._collect(cycle, deadline + s.feedback_timeout_s)
+                except FeedbackMissing as miss:
+                    # No RPDO goes out: each drive holds its last torque for this cycle.
+                    missed += 1
+                    timing.feedback_misses += 1
+                    timing.deadline_misses += 1
+                    timing.lateness.append(lateness)
+                    if missed > s.max_missed_cycles:
+                        raise LoopStop(f"{miss} ({missed} consecutive cycles)") from None
+                    continue
                 t_in = clock()
                 counts = []
                 for i, (sw, pos, _) in enumerate(frames):
@@ -203,7 +235,8 @@ class CyclicLoop:
                             f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
                         )
                     counts.append(self._unwrap[i](pos))
-                step = self.controller.step((counts[0], counts[1]))
+                step = self.controller.step((counts[0], counts[1]), missed + 1)
+                missed = 0
                 tau = step.tau
                 if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
                     raise LoopStop(f"non-finite torque {tau} at cycle {cycle}")
@@ -211,15 +244,16 @@ class CyclicLoop:
                 self._send_rpdos(ENABLE, permille)
                 t_out = clock()
                 timing.lateness.append(lateness)
+                timing.feedback.append(t_in - t_sync)
                 timing.compute.append(t_out - t_in)
                 if not s.lockstep and t_out > deadline + period:
                     timing.deadline_misses += 1
-                sent = ControlStep(
-                    step.q, step.qd, step.x, step.xd, step.v,
-                    (p.permille_to_torque(permille[0], rated[0]),
-                     p.permille_to_torque(permille[1], rated[1])),
-                    step.saturated,
-                )  # fmt: skip
+                sent = step._replace(
+                    tau=(
+                        p.permille_to_torque(permille[0], rated[0]),
+                        p.permille_to_torque(permille[1], rated[1]),
+                    )
+                )
                 t = cycle * period if s.lockstep else t_sync - t0
                 e_c = field_error(step.x[0], step.x[1])
                 self.log.append(t, cycle, sent, e_c, math.hypot(step.xd[0], step.xd[1]))

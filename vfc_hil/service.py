@@ -131,6 +131,7 @@ def run_over_can(
                 heartbeat_period_s=cfg.master.heartbeat_period_ms / 1000.0,
                 status_interval_s=cfg.loop.status_interval_s,
                 shutdown_cycles=SHUTDOWN_CYCLES,
+                max_missed_cycles=cfg.loop.max_missed_cycles,
             )
             loop = CyclicLoop(bus, settings, controller, field, infos, log, status=status)
             with realtime_settings(cfg.loop, warnings):
@@ -155,7 +156,14 @@ def timing_summary(timing: Timing) -> dict[str, Any]:
             "max": max(timing.lateness) * US_PER_S if timing.lateness else None,
         },
         "deadline_misses": timing.deadline_misses,
+        "feedback_misses": timing.feedback_misses,
+        "loop_s": timing.loop_s,
         "compute_us": {"p50": pct(timing.compute, 0.5), "p99": pct(timing.compute, 0.99)},
+        "feedback_us": {
+            "p50": pct(timing.feedback, 0.5),
+            "p99": pct(timing.feedback, 0.99),
+            "max": max(timing.feedback) * US_PER_S if timing.feedback else None,
+        },
     }
 
 
