@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 import uuid
 from pathlib import Path
 from typing import Any
@@ -60,8 +61,8 @@ def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
     s = run_cli(tmp_path, "--lockstep", *SHORT)
     timing = s["timing"]
     assert set(timing) == {
-        "lateness_us", "deadline_misses", "feedback_misses", "compute_us", "feedback_us",
-        "loop_s",
+        "lateness_us", "deadline_misses", "feedback_misses", "skipped_cycles", "compute_us",
+        "feedback_us", "loop_s",
     }  # fmt: skip
     assert timing["deadline_misses"] == timing["feedback_misses"] == 0
     assert set(timing["lateness_us"]) == {"p50", "p99", "max"}
@@ -131,3 +132,32 @@ def test_a_bus_that_cannot_open_is_one_line(
     assert len(err) == 1
     assert err[0].startswith("vfc-hil: error: cannot open CAN bus")
     assert not (tmp_path / "r").exists()
+
+
+def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
+    """A 30 ms stall at 400 Hz: the loop skips the ~12 deadlines it overran instead of sending a
+    burst of SYNCs with no time left for feedback, and the run goes on to its end."""
+    from vfc_hil.config import load_config
+    from vfc_hil.samplelog import SampleLog
+    from vfc_hil.service import run_over_can
+
+    cfg = load_config(CONFIGS / "arm.yaml", [f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}",
+                                             "run.duration_s=1", "run.steady_state_from_s=0.5",
+                                             "loop.status_interval_s=0.25"])  # fmt: skip
+    calls: list[float] = []
+
+    def stall_once(t: float, *_: object) -> None:
+        calls.append(t)
+        if len(calls) == 2:
+            time.sleep(0.03)
+
+    with SampleLog(tmp_path / "samples.csv", 100) as log:
+        outcome = run_over_can(cfg, log, lockstep=False, status=stall_once)
+    r = outcome.result
+    assert r.outcome == "completed"
+    assert r.timing.skipped_cycles >= 10
+    assert r.timing.deadline_misses >= r.timing.skipped_cycles
+    cycles = read_samples(tmp_path / "samples.csv")["cycle"]
+    assert cycles[-1] == 399  # the run kept to its schedule
+    assert np.max(np.diff(cycles)) >= 11  # and the stall is a gap in the log
+    assert len(cycles) == 400 - r.timing.skipped_cycles - r.timing.feedback_misses

@@ -48,6 +48,7 @@ class Timing:
     feedback: list[float] = field(default_factory=list)  # SYNC out to the last TPDO in
     deadline_misses: int = 0  # cycles without feedback in time, or whose RPDOs left late
     feedback_misses: int = 0  # cycles skipped for want of a TPDO within the deadline
+    skipped_cycles: int = 0  # deadlines skipped after the loop itself overran whole periods
     loop_s: float = 0.0  # wall-clock time of the cyclic phase, first SYNC to last RPDO
 
 
@@ -197,13 +198,26 @@ class CyclicLoop:
         field_error = self.field.contour_error
         next_heartbeat = 0.0
         next_status = 0.0
-        missed = 0  # consecutive cycles without complete feedback
-        cycle = 0
+        missed = 0  # consecutive cycles without complete feedback from the drives
+        gap = 1  # periods since the last sample the controller saw
+        cycle = -1
         try:
-            for cycle in range(s.cycles):
+            while cycle + 1 < s.cycles:
+                cycle += 1
                 deadline = t0 + cycle * period
                 self._drain()
                 if not s.lockstep:
+                    behind = int((clock() - deadline) // period)
+                    if behind > 0:
+                        # Overran by whole periods (the process or the machine stalled): skip
+                        # those deadlines rather than send a burst of SYNCs whose feedback
+                        # windows are already over. They are misses, and a gap in the log.
+                        behind = min(behind, s.cycles - 1 - cycle)
+                        timing.deadline_misses += behind
+                        timing.skipped_cycles += behind
+                        gap += behind
+                        cycle += behind
+                        deadline = t0 + cycle * period
                     self._wait_until(deadline)
                 t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
                 self.bus.send(self._sync)
@@ -218,6 +232,7 @@ class CyclicLoop:
                 except FeedbackMissing as miss:
                     # No RPDO goes out: each drive holds its last torque for this cycle.
                     missed += 1
+                    gap += 1
                     timing.feedback_misses += 1
                     timing.deadline_misses += 1
                     timing.lateness.append(lateness)
@@ -235,8 +250,9 @@ class CyclicLoop:
                             f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
                         )
                     counts.append(self._unwrap[i](pos))
-                step = self.controller.step((counts[0], counts[1]), missed + 1)
+                step = self.controller.step((counts[0], counts[1]), gap)
                 missed = 0
+                gap = 1
                 tau = step.tau
                 if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
                     raise LoopStop(f"non-finite torque {tau} at cycle {cycle}")
