@@ -31,6 +31,7 @@ P99_TARGET_US_400 = 100.0
 MISS_TARGET_1K = 0.001
 LOCKSTEP_TARGET = 10.0
 MAX_SUBSTEP_S = 0.0025 / 4  # RK4 sub-step of configs/arm.yaml
+MISSES_TOLERATED = 10_000  # the benchmark counts missed cycles; it does not stop on them
 BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
 
 
@@ -73,7 +74,8 @@ def main() -> int:
             period = 1.0 / hz
             substeps = math.ceil(period / MAX_SUBSTEP_S)  # the plant's step as at 400 Hz
             sets = [*base, f"loop.period_s={period}", f"loop.feedback_timeout_s={0.85 * period}",
-                    f"plant.substeps={substeps}"]  # fmt: skip
+                    f"plant.substeps={substeps}",
+                    f"loop.max_missed_cycles={MISSES_TOLERATED}"]  # fmt: skip
             s, wall, cpu = run(args.config, Path(tmp) / f"rt{hz}", sets, lockstep=False)
             t = s["timing"]
             lat = t["lateness_us"]

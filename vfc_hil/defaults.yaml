@@ -34,12 +34,13 @@ loop:
                              # as the arm answers, the simulated arm advancing exactly T a SYNC
   feedback_timeout_s: 0.002  # realtime: both TPDOs must arrive this long after SYNC
   lockstep_timeout_s: 1.0    # lockstep: the same bound, generous (a stalled process, not a late frame)
-  max_missed_cycles: 2       # consecutive cycles without every TPDO in time that are tolerated
+  max_missed_cycles: 4       # consecutive cycles without every TPDO in time that are tolerated
                              # (counted; the drives hold their last torque); one more stops the run
   spin_s: 0.0003             # sleep until this long before each deadline, then spin on the clock
   realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
   cpu_affinity: []           # CPUs to pin the service to, e.g. [1]; [] leaves it free
-  gc: freeze                 # default | freeze (collect, then freeze the heap before the loop) | disable
+  gc: freeze                 # default | freeze (collect and freeze the heap before the loop, and
+                             # hold off full collections while it runs) | disable
   status_interval_s: 0.25    # refresh of the live status line on a terminal
 
 bus:                         # handed to python-can's can.Bus(**bus) as it is: any interface works

@@ -13,6 +13,9 @@ from collections.abc import Iterator
 
 from .config import LoopConfig
 
+# Generation-2 threshold while frozen: young collections between two full ones, ~days of loop.
+FULL_COLLECTION_HELD_OFF = 1_000_000
+
 
 @contextlib.contextmanager
 def realtime_settings(loop: LoopConfig, warn: list[str]) -> Iterator[None]:
@@ -37,9 +40,13 @@ def realtime_settings(loop: LoopConfig, warn: list[str]) -> Iterator[None]:
             warn.append(f"CPU affinity {list(loop.cpu_affinity)} refused ({exc}); not pinned")
             affinity = None
     gc_was_enabled = gc.isenabled()
+    thresholds = gc.get_threshold()
     if loop.gc == "freeze":
         gc.collect()
         gc.freeze()
+        # Young collections stay (they are short); full ones, which took ~2 ms every 2048
+        # cycles here and so cost a cycle's feedback, are held off while the loop runs.
+        gc.set_threshold(thresholds[0], thresholds[1], FULL_COLLECTION_HELD_OFF)
     elif loop.gc == "disable":
         gc.collect()
         gc.disable()
@@ -47,6 +54,7 @@ def realtime_settings(loop: LoopConfig, warn: list[str]) -> Iterator[None]:
         yield
     finally:
         if loop.gc == "freeze":
+            gc.set_threshold(*thresholds)
             gc.unfreeze()
         if gc_was_enabled:
             gc.enable()
