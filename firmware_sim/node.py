@@ -318,8 +318,13 @@ class SimulatedArm:
             end.pending = values
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        """Advance the plant, apply the pending RPDOs, latch the torques, answer with TPDOs."""
-        now = time.perf_counter()
+        """Advance the plant, apply the pending RPDOs, latch the torques, answer with TPDOs.
+
+        Real time runs on the frames' timestamps (the virtual bus stamps a frame when it is sent,
+        SocketCAN when the kernel receives it), as a drive latches its encoder when SYNC arrives:
+        the time this thread took to wake up does not leak into the plant's time.
+        """
+        now = timestamp
         if len(data) != SYNC_FRAME_LENGTH:
             self.stats["malformed"] += 1
             return

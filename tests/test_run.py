@@ -78,6 +78,16 @@ def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
     # SYNC times follow absolute deadlines: no drift over the run.
     assert t[-1] == pytest.approx(399 * 0.0025, abs=2e-3)
     assert s["timing"]["lateness_us"]["p50"] is not None
+    # Jitter of the SYNC times does not leak into the control: the controller spans the
+    # intervals that really passed, the arm integrates them, and the run stays on the offline one.
+    offline = tmp_path / "offline"
+    sim = ["simulate", "-c", str(CONFIGS / "arm.yaml"), "--out", str(offline), "--no-figures"]
+    assert main([*sim, "--duration", "1", "--set", "run.steady_state_from_s=0.5"]) == 0
+    a = read_samples(Path(s["_run_dir"]) / "samples.csv")
+    b = read_samples(offline / "samples.csv")
+    at = a["cycle"].astype(int)
+    assert np.max(np.abs(a["e_c"] - b["e_c"][at])) < 5e-4
+    assert np.max(np.abs(a["tau1"] - b["tau1"][at])) < 3.0
 
 
 def test_can_log_records_every_frame(tmp_path: Path) -> None:

@@ -79,8 +79,13 @@ class _VelocityFieldController:
         self._q_prev = None
         self.xi = (0.0, 0.0)
 
-    def step(self, counts: tuple[int, int], periods: int = 1) -> ControlStep:
-        """One sample; `periods` > 1 when samples were lost since the previous one."""
+    def step(self, counts: tuple[int, int], periods: float = 1) -> ControlStep:
+        """One sample, `periods` sample periods after the previous one.
+
+        The paper's law assumes exactly one; a loop on a real clock passes the SYNC interval it
+        measured (a late SYNC, a lost sample), so that the Euler difference and the integrators
+        span the time that really passed.
+        """
         m = self.model
         t = self.period_s if periods == 1 else self.period_s * periods
         self._dt = t

@@ -199,7 +199,8 @@ class CyclicLoop:
         next_heartbeat = 0.0
         next_status = 0.0
         missed = 0  # consecutive cycles without complete feedback from the drives
-        gap = 1  # periods since the last sample the controller saw
+        gap = 1  # periods since the last sample the controller saw (lockstep)
+        last_sample_sync: float | None = None  # real time: when that sample's SYNC left
         cycle = -1
         try:
             while cycle + 1 < s.cycles:
@@ -250,7 +251,12 @@ class CyclicLoop:
                             f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
                         )
                     counts.append(self._unwrap[i](pos))
-                step = self.controller.step((counts[0], counts[1]), gap)
+                if s.lockstep or last_sample_sync is None:
+                    periods: float = gap
+                else:
+                    periods = (t_sync - last_sample_sync) / period
+                last_sample_sync = t_sync
+                step = self.controller.step((counts[0], counts[1]), periods)
                 missed = 0
                 gap = 1
                 tau = step.tau
