@@ -171,3 +171,37 @@ def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
     assert cycles[-1] == 399  # the run kept to its schedule
     assert np.max(np.diff(cycles)) >= 11  # and the stall is a gap in the log
     assert len(cycles) == 400 - r.timing.skipped_cycles - r.timing.feedback_misses
+
+
+def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:
+    """SIGTERM mid-run: quick stop and disable, exit 130, the summary says why, no sample lost."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
+            "--out", str(out), "--no-figures",
+            "--set", f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30
+        samples = out / "samples.csv"
+        # Wait until the loop runs: the log has its first flushed chunk.
+        while not (samples.exists() and samples.stat().st_size > 10_000):
+            assert time.monotonic() < deadline, "the run did not start"
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1] == "vfc-hil: stopped: terminated (SIGTERM)"
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["outcome"], s["stop_reason"]) == ("interrupted", "terminated (SIGTERM)")
+    assert {d["state"] for d in s["drives"].values()} == {p.State.SWITCH_ON_DISABLED.value}
+    rows = read_samples(out / "samples.csv")
+    assert len(rows["t"]) == s["cycles"] > 400

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -236,12 +237,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     run_dir = create_run_dir(cfg, args.out, cfg.controller.kind)
     live = sys.stderr.isatty() and not lockstep
     started = time.perf_counter()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
             outcome = run_over_can(cfg, log, lockstep, args.can_log, status_line if live else None)
     except BusError as exc:
         _discard_run_dir(run_dir)
         raise UsageError(str(exc)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     wall = time.perf_counter() - started
     if live:
         print(file=sys.stderr)
@@ -266,6 +270,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "warnings": outcome.warnings,
         },
     )
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    from .loop import Terminated
+
+    raise Terminated()
 
 
 def _discard_run_dir(run_dir: Path) -> None:

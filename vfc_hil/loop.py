@@ -35,6 +35,10 @@ class LoopStop(Exception):
     """A reason to leave the loop and stop the drives; the message is the one-line reason."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the loop's thread like Ctrl-C, so that both end in the same safe stop."""
+
+
 class FeedbackMissing(LoopStop):
     """Not every TPDO of this cycle arrived by its deadline."""
 
@@ -290,9 +294,10 @@ class CyclicLoop:
             return LoopResult(
                 "stopped", f"{exc} at cycle {cycle}", cycle, timing, dict(self.statuswords)
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as why:
             self.shut_down()
-            return LoopResult("interrupted", "interrupted", cycle, timing, dict(self.statuswords))
+            reason = "terminated (SIGTERM)" if isinstance(why, Terminated) else "interrupted"
+            return LoopResult("interrupted", reason, cycle, timing, dict(self.statuswords))
         self.shut_down()
         return LoopResult("completed", None, s.cycles, timing, dict(self.statuswords))
 
