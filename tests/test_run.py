@@ -25,7 +25,7 @@ def run_cli(tmp_path: Path, *args: str, expect: int = 0, out: str = "run") -> di
     out_dir = tmp_path / out
     channel = f"vfc-test-{uuid.uuid4().hex[:8]}"
     argv = ["run", "--config", str(CONFIGS / "arm.yaml"), "--out", str(out_dir), "--no-figures",
-            "--set", f"bus.channel={channel}", *args]  # fmt: skip
+            "--no-telemetry", "--set", f"bus.channel={channel}", *args]  # fmt: skip
     assert main(argv) == expect
     summary: dict[str, Any] = json.loads((out_dir / "summary.json").read_text())
     summary["_run_dir"] = str(out_dir)
@@ -153,7 +153,8 @@ def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
 
     cfg = load_config(CONFIGS / "arm.yaml", [f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}",
                                              "run.duration_s=1", "run.steady_state_from_s=0.5",
-                                             "loop.status_interval_s=0.25"])  # fmt: skip
+                                             "loop.status_interval_s=0.25",
+                                             "zenoh.enabled=false"])  # fmt: skip
     calls: list[float] = []
 
     def stall_once(t: float, *_: object) -> None:
@@ -181,7 +182,7 @@ def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:
 
     out = tmp_path / "run"
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
-            "--out", str(out), "--no-figures",
+            "--out", str(out), "--no-figures", "--no-telemetry",
             "--set", f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}"]  # fmt: skip
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -2,7 +2,9 @@
 """Benchmark: the real-time loop against the embedded simulated arm, and the lockstep speed.
 
 For each rate it runs `vfc-hil run` in real time (a child process, so that its CPU time can be
-measured) and prints the SYNC lateness p50/p99/max, the deadline misses and the CPU used, then
+measured), with telemetry over Zenoh off and on (the difference in compute time is the
+publisher's cost per cycle in the loop), and prints the SYNC lateness p50/p99/max, the deadline
+misses, the CPU used and the samples the publisher dropped, then
 a lockstep run's speed in simulated seconds per wall-clock second. The physical limit beside
 them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (DESIGN.md section 3).
 
@@ -18,6 +20,7 @@ import argparse
 import json
 import math
 import resource
+import socket
 import subprocess
 import sys
 import tempfile
@@ -35,12 +38,22 @@ MISSES_TOLERATED = 10_000  # the benchmark counts missed cycles; it does not sto
 BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
 
 
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
 def run(
-    config: Path, out: Path, sets: list[str], lockstep: bool
+    config: Path, out: Path, sets: list[str], lockstep: bool, telemetry: bool = False
 ) -> tuple[dict[str, Any], float, float]:
     """One `vfc-hil run`; returns its summary, wall time and CPU time (user + system)."""
+    zenoh = (["--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"] if telemetry
+             else ["--no-telemetry"])  # fmt: skip
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(config), "--out", str(out),
-            "--no-figures", "--set", f"bus.channel=bench-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+            "--no-figures", "--set", f"bus.channel=bench-{uuid.uuid4().hex[:8]}",
+            *zenoh]  # fmt: skip
     for s in sets:
         argv += ["--set", s]
     if lockstep:
@@ -76,21 +89,26 @@ def main() -> int:
             sets = [*base, f"loop.period_s={period}", f"loop.feedback_timeout_s={0.85 * period}",
                     f"plant.substeps={substeps}",
                     f"loop.max_missed_cycles={MISSES_TOLERATED}"]  # fmt: skip
-            s, wall, cpu = run(args.config, Path(tmp) / f"rt{hz}", sets, lockstep=False)
-            t = s["timing"]
-            lat = t["lateness_us"]
-            misses = t["deadline_misses"]
-            rate = misses / max(1, s["cycles"])
-            if hz == 400:
-                ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
-            else:
-                ok &= rate < MISS_TARGET_1K
-            print(
-                f"  {hz:5d} Hz  lateness p50 {lat['p50']:7.1f} us  p99 {lat['p99']:7.1f} us  "
-                f"max {lat['max']:8.1f} us  misses {misses} ({100 * rate:.3f} %)  "
-                f"compute p50 {t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % "
-                f"of one core  [{s['outcome']}]"
-            )
+            for telemetry in (False, True):
+                out = Path(tmp) / f"rt{hz}{'-tel' if telemetry else ''}"
+                s, wall, cpu = run(args.config, out, sets, lockstep=False, telemetry=telemetry)
+                t = s["timing"]
+                lat = t["lateness_us"]
+                misses = t["deadline_misses"]
+                rate = misses / max(1, s["cycles"])
+                if hz == 400:
+                    ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
+                else:
+                    ok &= rate < MISS_TARGET_1K
+                tel = s.get("telemetry") or {}
+                drops = f"  dropped {tel.get('dropped')}" if telemetry else ""
+                print(
+                    f"  {hz:5d} Hz  telemetry {'on ' if telemetry else 'off'}  lateness p50 "
+                    f"{lat['p50']:6.1f} us  p99 {lat['p99']:7.1f} us  max {lat['max']:7.0f} us  "
+                    f"misses {misses} ({100 * rate:.3f} %)  compute p50 "
+                    f"{t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % of a core"
+                    f"{drops}  [{s['outcome']}]"
+                )
         s, wall, _ = run(args.config, Path(tmp) / "lockstep", base, lockstep=True)
         loop_s = s["timing"]["loop_s"]
         speed = s["duration_s"] / loop_s

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import signal
 import sys
@@ -52,6 +53,31 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
         help="override one configuration key, e.g. --set controller.kind=two_loop "
         "--set plant.initial_q_deg=[40,95]; repeatable",
     )
+
+
+def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--zenoh-listen",
+        metavar="ENDPOINT",
+        action="append",
+        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; replaces "
+        "zenoh.listen)",
+    )
+    p.add_argument(
+        "--zenoh-connect",
+        metavar="ENDPOINT",
+        action="append",
+        help="Zenoh endpoint to connect to (repeatable; replaces zenoh.connect)",
+    )
+
+
+def _zenoh_overrides(args: argparse.Namespace) -> list[str]:
+    extra = []
+    if args.zenoh_listen is not None:
+        extra.append(f"zenoh.listen={json.dumps(args.zenoh_listen)}")
+    if args.zenoh_connect is not None:
+        extra.append(f"zenoh.connect={json.dumps(args.zenoh_connect)}")
+    return extra
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -115,6 +141,33 @@ def _parser() -> argparse.ArgumentParser:
         ".blf, .trc, .csv",
     )
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument(
+        "--no-telemetry", action="store_true", help="publish nothing over Zenoh (zenoh.enabled)"
+    )
+    _add_zenoh_args(run)
+
+    for name, help_, desc in (
+        ("monitor", "watch a running arm live", "A live view of a running service over Zenoh: "
+         "state, e_C, speed, torques, SYNC lateness, drops. Ctrl-C ends it."),
+        ("record", "record a running arm's telemetry into a run directory",
+         "Write the telemetry of a running service as a run directory (samples.csv, "
+         "recording.json) that `vfc-hil report` plots."),
+        ("stop", "ask a running service for its safe stop",
+         "Put on vfc/<arm>/cmd/stop: the service quick-stops and disables its drives within two "
+         "periods and reports the reason 'remote stop'."),
+    ):  # fmt: skip
+        sp = sub.add_parser(name, help=help_, description=desc)
+        _add_config_args(sp)
+        _add_zenoh_args(sp)
+        if name == "record":
+            sp.add_argument("--out", type=Path, metavar="DIR", required=True, help="run directory")
+            sp.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+        if name == "stop":
+            sp.add_argument("--reason", default="vfc-hil stop", help="recorded with the stop")
+            sp.add_argument(
+                "--wait", type=float, default=5.0, metavar="S",
+                help="how long to wait for a running service (default 5 s)",
+            )  # fmt: skip
 
     rep = sub.add_parser(
         "report",
@@ -226,11 +279,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .rundir import create_run_dir
     from .samplelog import FILENAME as SAMPLES_FILE
     from .samplelog import SampleLog
-    from .service import BusError, check_can_config, run_over_can, status_line, timing_summary
+    from .service import (
+        BusError,
+        TelemetryUnavailable,
+        check_can_config,
+        run_over_can,
+        status_line,
+        timing_summary,
+    )
 
-    extra = _run_overrides(args)
+    extra = _run_overrides(args) + _zenoh_overrides(args)
     if args.lockstep:
         extra.append("loop.clock=lockstep")
+    if args.no_telemetry:
+        extra.append("zenoh.enabled=false")
     cfg = _load(args, extra)
     check_can_config(cfg, cfg.source)
     lockstep = cfg.loop.clock == "lockstep"
@@ -241,7 +303,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
             outcome = run_over_can(cfg, log, lockstep, args.can_log, status_line if live else None)
-    except BusError as exc:
+    except (BusError, TelemetryUnavailable) as exc:
         _discard_run_dir(run_dir)
         raise UsageError(str(exc)) from None
     finally:
@@ -268,6 +330,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 for node, sw in r.statuswords.items()
             },
             "warnings": outcome.warnings,
+            "telemetry": outcome.telemetry,
+            "remote_stop_reaction_s": outcome.stop_reaction_s,
         },
     )
 
@@ -317,7 +381,45 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"simulate": _cmd_simulate, "run": _cmd_run, "report": _cmd_report}
+def _cmd_subscriber(args: argparse.Namespace) -> int:
+    """monitor, record and stop: a Zenoh session that connects to the service."""
+    import threading
+
+    from .telemetry import commands
+    from .telemetry.session import Keys, TelemetryError, close_quietly, open_session
+
+    cfg = _load(args, _zenoh_overrides(args))
+    z = cfg.zenoh
+    # A subscriber connects to where the service listens, unless told otherwise.
+    connect = list(z.connect) if args.zenoh_connect is not None or not z.listen else list(z.listen)
+    listen = list(z.listen) if args.zenoh_listen is not None else []
+    try:
+        session = open_session(listen, connect, z.shared_memory)
+    except TelemetryError as exc:
+        raise UsageError(str(exc)) from None
+    keys = Keys(z.key_prefix, cfg.arm.name)
+    stop = threading.Event()
+    try:
+        if args.command == "monitor":
+            return commands.monitor(session, keys, stop, z.status_interval_s)
+        if args.command == "record":
+            return commands.record(session, keys, args.out, args.duration, stop)
+        return commands.stop(session, keys, args.reason, args.wait)
+    except KeyboardInterrupt:
+        stop.set()
+        return EXIT_INTERRUPTED
+    finally:
+        close_quietly(session)
+
+
+COMMANDS = {
+    "simulate": _cmd_simulate,
+    "run": _cmd_run,
+    "report": _cmd_report,
+    "monitor": _cmd_subscriber,
+    "record": _cmd_subscriber,
+    "stop": _cmd_subscriber,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

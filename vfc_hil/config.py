@@ -181,6 +181,28 @@ class SimulatorConfig:
     embedded: bool
 
 
+def _loopback_endpoints(v: tuple[str, ...]) -> str | None:
+    from .telemetry.endpoints import check_endpoint
+
+    for ep in v:
+        problem = check_endpoint(ep)
+        if problem:
+            return problem
+    return None
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    enabled: bool
+    listen: tuple[str, ...] = field(metadata=checks(_loopback_endpoints))
+    connect: tuple[str, ...] = field(metadata=checks(_loopback_endpoints))
+    key_prefix: str
+    batch_cycles: int = field(metadata=checks(_positive))
+    queue_batches: int = field(metadata=checks(_positive))
+    status_interval_s: float = field(metadata=checks(_positive))
+    shared_memory: bool
+
+
 @dataclass(frozen=True)
 class PlantSection:
     coulomb_friction: bool
@@ -223,6 +245,7 @@ class Config:
     drives: DrivesConfig
     master: MasterConfig
     simulator: SimulatorConfig
+    zenoh: ZenohConfig
     source: str = dataclasses.field(default="defaults", compare=False)
 
     @property

@@ -82,3 +82,13 @@ run:
   settle_band_m: 0.005       # settling time: after it |e_C| stays inside this band
   log_chunk_rows: 400        # samples.csv is flushed every this many rows (1 s at 400 Hz)
   out_dir: runs              # run directories are created under it
+
+zenoh:                       # telemetry: vfc/<arm>/telemetry, status, events; cmd/stop (docs/telemetry.md)
+  enabled: true
+  listen: ["tcp/127.0.0.1:7447"]   # the service listens here; monitor/record/stop connect here
+  connect: []                # or connect to a router; loopback endpoints only on this machine
+  key_prefix: vfc
+  batch_cycles: 40           # samples per telemetry message: 10 messages/s at 400 Hz
+  queue_batches: 64          # messages waiting to be sent; beyond, the oldest are dropped (counted)
+  status_interval_s: 0.25
+  shared_memory: false       # zenoh's shared memory transport (files in /dev/shm)

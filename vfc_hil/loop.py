@@ -9,9 +9,11 @@ it runs, so every frame (TPDO, EMCY, heartbeat) is seen in order by one thread.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import can
 
@@ -21,6 +23,18 @@ from .fields import VelocityField
 from .frames import frame
 from .protocols import cia402 as p
 from .samplelog import SampleLog
+
+
+class Telemetry(Protocol):
+    """What the loop needs of a telemetry publisher (vfc_hil.telemetry.publisher)."""
+
+    stop_requested: threading.Event
+    stop_reason: str | None
+
+    def offer(self, row: tuple[float | int, ...]) -> None: ...
+
+    def update_status(self, **fields: Any) -> None: ...
+
 
 Clock = Callable[[], float]
 StatusFn = Callable[[float, ControlStep, float, float], None]  # t, step, e_c, lateness_s
@@ -63,6 +77,7 @@ class LoopResult:
     cycles: int
     timing: Timing
     statuswords: dict[int, int]
+    stopped_at: float | None = None  # the loop's clock when it decided to stop
 
 
 @dataclass(frozen=True)
@@ -92,6 +107,7 @@ class CyclicLoop:
         log: SampleLog,
         clock: Clock = time.perf_counter,
         status: StatusFn | None = None,
+        telemetry: Telemetry | None = None,
     ) -> None:
         self.bus = bus
         self.s = settings
@@ -101,6 +117,7 @@ class CyclicLoop:
         self.log = log
         self.clock = clock
         self.status = status
+        self.telemetry = telemetry
         self.timing = Timing()
         self.statuswords: dict[int, int] = {d.node_id: 0 for d in drives}
         self._unwrap = [p.PositionUnwrapper() for _ in drives]
@@ -207,10 +224,13 @@ class CyclicLoop:
         last_sample_sync: float | None = None  # real time: when that sample's SYNC left
         cycle = -1
         try:
+            tel = self.telemetry
             while cycle + 1 < s.cycles:
                 cycle += 1
                 deadline = t0 + cycle * period
                 self._drain()
+                if tel is not None and tel.stop_requested.is_set():
+                    raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
                 if not s.lockstep:
                     behind = int((clock() - deadline) // period)
                     if behind > 0:
@@ -282,13 +302,27 @@ class CyclicLoop:
                 )
                 t = cycle * period if s.lockstep else t_sync - t0
                 e_c = field_error(step.x[0], step.x[1])
-                self.log.append(t, cycle, sent, e_c, math.hypot(step.xd[0], step.xd[1]))
-                if self.status is not None and t_out >= next_status:
-                    self.status(t, step, e_c, lateness)
+                speed = math.hypot(step.xd[0], step.xd[1])
+                self.log.append(t, cycle, sent, e_c, speed)
+                if tel is not None:
+                    words = self.statuswords
+                    tel.offer((t, cycle, *step.q, *step.qd, *step.x, *step.xd, *step.v, e_c,
+                               speed, *sent.tau, lateness, *words.values()))  # fmt: skip
+                if t_out >= next_status:
                     next_status = t_out + s.status_interval_s
+                    if self.status is not None:
+                        self.status(t, step, e_c, lateness)
+                    if tel is not None:
+                        tel.update_status(
+                            state="running", cycle=cycle, t=t, e_c=e_c, speed=speed,
+                            tau=list(sent.tau), deadline_misses=timing.deadline_misses,
+                        )  # fmt: skip
         except LoopStop as stop:
+            stopped_at = clock()
             self.shut_down()
-            return LoopResult("stopped", str(stop), cycle, timing, dict(self.statuswords))
+            return LoopResult(
+                "stopped", str(stop), cycle, timing, dict(self.statuswords), stopped_at
+            )
         except ArithmeticError as exc:  # a singular Jacobian, the field's centre
             self.shut_down()
             return LoopResult(

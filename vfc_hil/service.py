@@ -7,6 +7,7 @@ Configure (bus, drives over SDO/NMT), activate (enable), run the cyclic loop, de
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -35,6 +36,41 @@ class BusError(Exception):
 class RunOutcome:
     result: LoopResult
     warnings: list[str]
+    telemetry: dict[str, Any] | None = None  # the publisher's counts, when it ran
+    stop_reaction_s: float | None = None  # from a remote stop's arrival to the loop's decision
+
+
+class TelemetryUnavailable(Exception):
+    """The Zenoh session could not be opened; one line for the user."""
+
+
+@contextlib.contextmanager
+def _telemetry(cfg: Config) -> Iterator[Any]:
+    """The publisher of vfc/<arm>/..., open for the whole run, or None when switched off."""
+    if not cfg.zenoh.enabled:
+        yield None
+        return
+    from .telemetry.publisher import TelemetryPublisher
+    from .telemetry.session import Keys, TelemetryError, ZenohSettings, close_quietly, open_session
+
+    z = cfg.zenoh
+    try:
+        session = open_session(z.listen, z.connect, z.shared_memory)
+    except TelemetryError as exc:
+        raise TelemetryUnavailable(
+            f"{exc} (another vfc-hil running? use --zenoh-listen, or --set zenoh.enabled=false)"
+        ) from None
+    try:
+        settings = ZenohSettings(**dataclasses.asdict(z))
+        publisher = TelemetryPublisher(session, Keys(z.key_prefix, cfg.arm.name), settings)
+        publisher.update_status(state="starting", controller=cfg.controller.kind)
+        publisher.start()
+        try:
+            yield publisher
+        finally:
+            publisher.close()
+    finally:
+        close_quietly(session)
 
 
 def check_can_config(cfg: Config, source: str) -> None:
@@ -103,7 +139,13 @@ def run_over_can(
     warnings: list[str] = []
     bus = open_bus(cfg)
     try:
-        with _can_logger(cfg, can_log), _embedded_arm(cfg, lockstep) as arm:
+        with (
+            _telemetry(cfg) as telemetry,
+            _can_logger(cfg, can_log),
+            _embedded_arm(cfg, lockstep) as arm,
+        ):
+            if telemetry is not None:
+                telemetry.event("state", "starting: drives being configured")
             master = DriveMaster(cfg, bus)
             master.connect()
             if arm is not None:
@@ -113,7 +155,10 @@ def run_over_can(
                 master.enable()
             except DriveError as exc:
                 master.release_bus()
-                return RunOutcome(LoopResult("stopped", str(exc), 0, Timing(), {}), warnings)
+                if telemetry is not None:
+                    telemetry.event("fault", str(exc), cycle=0)
+                result = LoopResult("stopped", str(exc), 0, Timing(), {})
+                return RunOutcome(result, warnings, None)
             master.release_bus()
             field = build_field(cfg)
             controller = build_controller(
@@ -133,13 +178,30 @@ def run_over_can(
                 shutdown_cycles=SHUTDOWN_CYCLES,
                 max_missed_cycles=cfg.loop.max_missed_cycles,
             )
-            loop = CyclicLoop(bus, settings, controller, field, infos, log, status=status)
+            loop = CyclicLoop(
+                bus, settings, controller, field, infos, log, status=status, telemetry=telemetry
+            )
+            if telemetry is not None:
+                telemetry.event("state", f"running {cfg.controller.kind}", t=0.0, cycle=0)
             with realtime_settings(cfg.loop, warnings):
                 result = loop.run()
             master.nmt_stop()
+            reaction = None
+            requested = None if telemetry is None else telemetry.stop_requested_at
+            if requested is not None and result.stopped_at is not None:
+                reaction = result.stopped_at - requested
+            if telemetry is not None:
+                kind = "state" if result.outcome == "completed" else "stop"
+                telemetry.event(kind, result.stop_reason or "completed", cycle=result.cycles)
+                telemetry.update_status(state=result.outcome)
     finally:
         bus.shutdown()
-    return RunOutcome(result, warnings)
+    # Read after the publisher closed: its last batches are out and counted.
+    return RunOutcome(result, warnings, _telemetry_stats(telemetry), reaction)
+
+
+def _telemetry_stats(telemetry: Any) -> dict[str, Any] | None:
+    return None if telemetry is None else dict(telemetry.stats)
 
 
 def timing_summary(timing: Timing) -> dict[str, Any]:

@@ -65,7 +65,7 @@ def firmware_sim() -> Iterator[subprocess.Popen[str]]:
 
 def run_service(out: Path, *args: str) -> dict[str, object]:
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIG), "--lockstep",
-            "--out", str(out), "--no-figures", *args]  # fmt: skip
+            "--out", str(out), "--no-figures", "--no-telemetry", *args]  # fmt: skip
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=RUN_TIMEOUT_S, check=False)
     assert proc.returncode == 0, proc.stderr
     summary: dict[str, object] = json.loads((out / "summary.json").read_text())

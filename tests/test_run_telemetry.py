@@ -1,0 +1,174 @@
+"""`vfc-hil run` over Zenoh: what a subscriber on another session sees, and the remote stop."""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import zenoh
+
+from tests.conftest import CONFIGS
+from tests.test_telemetry import free_port
+from vfc_hil.config import Config, load_config
+from vfc_hil.samplelog import COLUMNS, SampleLog, read_samples
+from vfc_hil.service import RunOutcome, run_over_can
+from vfc_hil.telemetry import commands
+from vfc_hil.telemetry.schema import EVENT_SCHEMA, STATUS_SCHEMA, decode_batch, decode_json
+from vfc_hil.telemetry.session import Keys, close_quietly, open_session
+
+WAIT_S = 10.0
+
+
+def config(port: int, *sets: str) -> Config:
+    return load_config(CONFIGS / "arm.yaml", [
+        f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}", f"zenoh.listen=['tcp/127.0.0.1:{port}']",
+        f"arm.name=arm-{uuid.uuid4().hex[:6]}", "run.steady_state_from_s=0.5", *sets,
+    ])  # fmt: skip
+
+
+class Subscriber:
+    """A second session, connected to the service's endpoint, that keeps what it hears."""
+
+    def __init__(self, port: int, keys: Keys) -> None:
+        self.session = open_session([], [f"tcp/127.0.0.1:{port}"])
+        self.batches: list[Any] = []
+        self.status: list[dict[str, Any]] = []
+        self.events: list[dict[str, Any]] = []
+        self.alive: list[str] = []
+        s = self.session
+        self._subs = [
+            s.declare_subscriber(keys.telemetry, self._on_telemetry),
+            s.declare_subscriber(keys.status, lambda x: self.status.append(
+                decode_json(x.payload.to_bytes(), STATUS_SCHEMA))),
+            s.declare_subscriber(keys.events, lambda x: self.events.append(
+                decode_json(x.payload.to_bytes(), EVENT_SCHEMA))),
+            s.liveliness().declare_subscriber(keys.alive, lambda x: self.alive.append(
+                str(x.kind)), history=True),
+        ]  # fmt: skip
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        self.batches.append(decode_batch(sample.payload.to_bytes()))
+
+    def wait(self, what: Any, timeout: float = WAIT_S) -> None:
+        deadline = time.monotonic() + timeout
+        while not what():
+            assert time.monotonic() < deadline, "timed out waiting"
+            time.sleep(0.01)
+
+
+@pytest.fixture
+def port() -> int:
+    return free_port()
+
+
+def start_run(cfg: Config, out: Path, lockstep: bool) -> tuple[threading.Thread, list[RunOutcome]]:
+    result: list[RunOutcome] = []
+
+    def target() -> None:
+        with SampleLog(out / "samples.csv", cfg.run.log_chunk_rows) as log:
+            result.append(run_over_can(cfg, log, lockstep))
+
+    out.mkdir(parents=True, exist_ok=True)
+    thread = threading.Thread(target=target, name="vfc-hil run")
+    thread.start()
+    return thread, result
+
+
+@pytest.fixture
+def subscriber_factory() -> Iterator[Any]:
+    made: list[Subscriber] = []
+
+    def make(port: int, keys: Keys) -> Subscriber:
+        made.append(Subscriber(port, keys))
+        return made[-1]
+
+    yield make
+    for sub in made:
+        close_quietly(sub.session)
+
+
+def test_a_subscriber_receives_every_sample_of_a_lockstep_run(
+    tmp_path: Path, port: int, subscriber_factory: Any
+) -> None:
+    cfg = config(port, "run.duration_s=2")
+    keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
+    thread, result = start_run(cfg, tmp_path, lockstep=True)
+    sub = subscriber_factory(port, keys)
+    thread.join(60)
+    assert not thread.is_alive()
+    outcome = result[0]
+    assert outcome.result.outcome == "completed"
+    stats = outcome.telemetry
+    assert stats is not None
+    sub.wait(lambda: sum(len(b) for b in sub.batches) + stats["dropped"] >= stats["offered"]
+             - cfg.zenoh.batch_cycles * 2)  # fmt: skip
+    got = {name: np.concatenate([b.rows[name] for b in sub.batches]) for name in COLUMNS}
+    log = read_samples(tmp_path / "samples.csv")
+    # The subscriber may have joined after the first messages; from then on, nothing is lost
+    # that the drop counter does not explain, and every value equals the run's own log.
+    first = int(got["cycle"][0])
+    received = len(got["cycle"])
+    dropped_after = sum(b.dropped_before for b in sub.batches[1:])
+    assert received + dropped_after == len(log["cycle"]) - first
+    at = got["cycle"].astype(int)
+    for name in COLUMNS:
+        np.testing.assert_array_equal(got[name], log[name][at], err_msg=name)
+    assert any(s["state"] == "running" for s in sub.status)
+    assert all(s["controller"] == "inverse_dynamics" for s in sub.status)
+    kinds = [(e["kind"], e["message"]) for e in sub.events]
+    assert ("state", "completed") in kinds
+
+
+def test_the_liveliness_token_goes_with_the_service(
+    tmp_path: Path, port: int, subscriber_factory: Any
+) -> None:
+    cfg = config(port, "run.duration_s=1.5")
+    keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
+    thread, _ = start_run(cfg, tmp_path, lockstep=False)
+    sub = subscriber_factory(port, keys)
+    sub.wait(lambda: "SampleKind.PUT" in sub.alive)
+    thread.join(60)
+    sub.wait(lambda: "SampleKind.DELETE" in sub.alive)
+
+
+def test_a_drive_fault_appears_on_events(
+    tmp_path: Path, port: int, subscriber_factory: Any
+) -> None:
+    cfg = config(port, "simulator.embedded=false", "drives.boot_timeout_s=1")
+    keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
+    thread, result = start_run(cfg, tmp_path, lockstep=True)
+    sub = subscriber_factory(port, keys)
+    thread.join(60)
+    assert result[0].result.outcome == "stopped"
+    sub.wait(lambda: any(e["kind"] == "fault" for e in sub.events))
+    fault = next(e for e in sub.events if e["kind"] == "fault")
+    assert "drive 1 sent no boot-up" in fault["message"]
+
+
+def test_vfc_hil_stop_stops_a_real_time_run_within_two_periods(
+    tmp_path: Path, port: int, subscriber_factory: Any
+) -> None:
+    cfg = config(port, "run.duration_s=30")
+    keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
+    thread, result = start_run(cfg, tmp_path, lockstep=False)
+    sub = subscriber_factory(port, keys)
+    try:
+        sub.wait(lambda: any(s["state"] == "running" for s in sub.status))
+        assert commands.stop(sub.session, keys, "test says stop", wait_s=5.0) == 0
+    finally:
+        thread.join(30)
+    r = result[0].result
+    assert r.outcome == "stopped"
+    assert r.stop_reason == "remote stop (test says stop)"
+    sub.wait(lambda: any(e["kind"] == "stop" for e in sub.events))
+    # Decided within two periods of the request reaching the service.
+    reaction = result[0].stop_reaction_s
+    assert reaction is not None
+    assert 0 <= reaction <= 2 * cfg.loop.period_s
+    assert {d for d in r.statuswords.values()} == {0x0250}  # switch on disabled

@@ -1,0 +1,644 @@
+"""Telemetry: the wire format, the endpoint rules, and publisher and subscribers over loopback.
+
+Every session here is opened by `open_session` (peer mode, multicast scouting and gossip off,
+explicit tcp/127.0.0.1 endpoints) with shared memory off; the listener starts first on a free
+port and every wait has a time limit.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import socket
+import struct
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import zenoh
+
+from vfc_hil.figures import write_figures
+from vfc_hil.samplelog import COLUMNS, read_samples
+from vfc_hil.telemetry import commands
+from vfc_hil.telemetry.publisher import TelemetryPublisher
+from vfc_hil.telemetry.schema import (
+    EVENT_SCHEMA,
+    FIELD_OFFSETS,
+    HEADER_SIZE,
+    SAMPLE_FIELDS,
+    SAMPLE_SIZE,
+    STATUS_FIELDS,
+    STATUS_SCHEMA,
+    SchemaError,
+    decode_batch,
+    decode_json,
+    encode_batch,
+    encode_json,
+)
+from vfc_hil.telemetry.session import (
+    Keys,
+    TelemetryError,
+    ZenohSettings,
+    check_endpoint,
+    close_quietly,
+    is_matching,
+    open_session,
+    undeclare_quietly,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+WAIT_S = 5.0  # the most any single wait below may take
+SHM = Path("/dev/shm")
+
+Row = tuple[float | int, ...]
+
+
+# --- helpers -----------------------------------------------------------------------------
+def _shm_names() -> set[str]:
+    # Python's multiprocessing (sem.*, psm_*) may be used by other tests running on the
+    # machine at the same time; anything else new is ours.
+    if not SHM.is_dir():
+        return set()
+    return {p.name for p in SHM.iterdir() if not p.name.startswith(("sem.", "psm_"))}
+
+
+SHM_BEFORE = _shm_names()
+
+
+def wait_for(pred: Callable[[], bool], timeout: float = WAIT_S, step: float = 0.005) -> bool:
+    deadline = time.monotonic() + timeout
+    while True:
+        if pred():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(step)
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def listen_session() -> tuple[zenoh.Session, str]:
+    """A session listening on a free loopback port, retried if the port was taken meanwhile."""
+    for _ in range(5):
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        try:
+            return open_session([ep], [], shared_memory=False), ep
+        except TelemetryError as exc:
+            if "in use" not in str(exc).lower():
+                raise
+    raise AssertionError("no free loopback port after 5 attempts")
+
+
+@pytest.fixture(autouse=True)
+def no_threads_left() -> Iterator[None]:
+    before = set(threading.enumerate())
+    yield
+    assert wait_for(lambda: not (set(threading.enumerate()) - before), 2.0), (
+        f"threads left behind: {set(threading.enumerate()) - before}"
+    )
+
+
+@pytest.fixture
+def pair() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
+    """(service side, subscriber side), connected."""
+    a, ep = listen_session()
+    try:
+        b = open_session([], [ep], shared_memory=False)
+    except BaseException:
+        close_quietly(a)
+        raise
+    try:
+        assert wait_for(lambda: bool(a.info.peers_zid()) and bool(b.info.peers_zid()))
+        yield a, b
+    finally:
+        close_quietly(b)
+        close_quietly(a)
+
+
+KEYS = Keys("vfctest", "arm1")
+
+
+def settings(
+    batch_cycles: int = 5, queue_batches: int = 16, status_s: float = 0.1
+) -> ZenohSettings:
+    return ZenohSettings(
+        enabled=True,
+        listen=(),
+        connect=(),
+        key_prefix=KEYS.prefix,
+        batch_cycles=batch_cycles,
+        queue_batches=queue_batches,
+        status_interval_s=status_s,
+        shared_memory=False,
+    )
+
+
+def make_row(i: int) -> Row:
+    """A sample whose values are all exact in their wire types; a point of a circle."""
+    a = i * 2.0**-6
+    x1, x2 = 0.4 + 0.1 * math.cos(a), 0.1 * math.sin(a)
+    return (
+        i * 0.0025, i,
+        0.5 + i * 2.0**-10, -0.25 - i * 2.0**-11, 0.125, -0.125,
+        x1, x2, -0.01 * math.sin(a), 0.01 * math.cos(a), 0.02, -0.03,
+        (i % 9 - 4) * 2.0**-14, 0.01, 1.5 - i * 2.0**-8, -0.75,
+        (i % 7) * 2.0**-16, 0x0637, 0x1237,
+    )  # fmt: skip
+
+
+def rows_of(batches: list[Any]) -> dict[str, np.ndarray[Any, Any]]:
+    return {n: np.concatenate([b.rows[n] for b in batches]) for n in SAMPLE_FIELDS}
+
+
+def receive(
+    sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], samples: int, timeout: float = WAIT_S
+) -> list[Any]:
+    """Decoded batches until `samples` samples have arrived (or the time is up)."""
+    got: list[Any] = []
+
+    def more() -> bool:
+        while (s := sub.try_recv()) is not None:
+            got.append(decode_batch(s.payload.to_bytes()))
+        return sum(len(b) for b in got) >= samples
+
+    wait_for(more, timeout)
+    return got
+
+
+def json_messages(sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]]) -> list[dict[str, Any]]:
+    out = []
+    while (s := sub.try_recv()) is not None:
+        out.append(decode_json(s.payload.to_bytes()))
+    return out
+
+
+def collect(
+    sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], n: int, timeout: float = WAIT_S
+) -> list[dict[str, Any]]:
+    """JSON messages until `n` have arrived (or the time is up)."""
+    got: list[dict[str, Any]] = []
+
+    def enough() -> bool:
+        got.extend(json_messages(sub))
+        return len(got) >= n
+
+    wait_for(enough, timeout)
+    return got
+
+
+# --- the encoding ------------------------------------------------------------------------
+def test_sizes_and_offsets() -> None:
+    assert HEADER_SIZE == 12
+    assert SAMPLE_SIZE == 132
+    assert len(SAMPLE_FIELDS) == 19
+    assert SAMPLE_FIELDS[:16] == COLUMNS  # the samples.csv columns, in their order
+    assert FIELD_OFFSETS["cycle"] == 8
+    assert FIELD_OFFSETS["q1"] == 12
+    assert FIELD_OFFSETS["lateness"] == 124
+    assert FIELD_OFFSETS["statusword2"] == 130
+
+
+def test_golden_one_sample_batch() -> None:
+    row = (1.5, 7, *[float(k) for k in range(14)], 2.0**-10, 0x0637, 0x1237)
+    expected = (
+        "56464354" "0100" "0100" "03000000"  # b"VFCT", v1, 1 sample, 3 dropped before
+        "000000000000f83f"  # t = 1.5
+        "07000000"  # cycle = 7
+        "0000000000000000" "000000000000f03f" "0000000000000040" "0000000000000840"  # q, qd
+        "0000000000001040" "0000000000001440" "0000000000001840" "0000000000001c40"  # x, xd
+        "0000000000002040" "0000000000002240"  # v1, v2 = 8, 9
+        "0000000000002440" "0000000000002640"  # e_c, speed = 10, 11
+        "0000000000002840" "0000000000002a40"  # tau1, tau2 = 12, 13
+        "0000803a"  # lateness = 2**-10 s, float32
+        "3706" "3712"  # statuswords 0x0637, 0x1237
+    )  # fmt: skip
+    data = encode_batch([row], dropped_before=3)
+    assert data.hex() == expected
+    assert len(data) == HEADER_SIZE + SAMPLE_SIZE
+    batch = decode_batch(data)
+    assert (batch.version, batch.dropped_before, len(batch)) == (1, 3, 1)
+    assert [batch.rows[n][0].item() for n in SAMPLE_FIELDS] == list(row)
+
+
+def test_round_trip() -> None:
+    rows = [make_row(i) for i in range(100, 164)]
+    batch = decode_batch(encode_batch(rows, dropped_before=12))
+    assert len(batch) == 64
+    assert batch.dropped_before == 12
+    assert batch.rows["cycle"].dtype == np.uint32
+    assert batch.rows["statusword1"].dtype == np.uint16
+    assert batch.rows["lateness"].dtype == np.float32
+    for k, name in enumerate(SAMPLE_FIELDS):
+        np.testing.assert_array_equal(batch.rows[name], [r[k] for r in rows])
+    empty = decode_batch(encode_batch([], dropped_before=5))
+    assert (len(empty), empty.dropped_before) == (0, 5)
+    assert decode_batch(encode_batch([], dropped_before=2**40)).dropped_before == 2**32 - 1
+
+
+@pytest.mark.parametrize(
+    ("data", "words"),
+    [
+        (b"VFC", "shorter than"),
+        (b"XXXX" + encode_batch([make_row(1)])[4:], "magic"),
+        (b"VFCT" + struct.pack("<HHI", 2, 0, 0), "version 2 is unknown"),
+        (encode_batch([make_row(1)])[:-1], "expected 144"),
+        (encode_batch([make_row(1)]) + b"\0", "expected 144"),
+        (encode_batch([make_row(1), make_row(2)])[:HEADER_SIZE], "expected 276"),
+    ],
+)
+def test_decode_rejects(data: bytes, words: str) -> None:
+    with pytest.raises(SchemaError, match=words) as info:
+        decode_batch(data)
+    assert "\n" not in str(info.value)
+
+
+def test_encode_rejects() -> None:
+    with pytest.raises(SchemaError, match="sample 1"):
+        encode_batch([make_row(0), make_row(1)[:-1]])
+    with pytest.raises(SchemaError, match="sample 0"):
+        encode_batch([(*make_row(0)[:-1], 70000)])  # a status word is a u16
+    with pytest.raises(SchemaError, match="at most 65535"):
+        encode_batch([make_row(0)] * 65536)
+    with pytest.raises(SchemaError, match=">= 0"):
+        encode_batch([], dropped_before=-1)
+
+
+def test_json_messages() -> None:
+    status = {"schema": STATUS_SCHEMA, "state": "running", "e_c": float("nan"), "tau": [1.0]}
+    data = encode_json(status)
+    assert b"NaN" not in data
+    assert decode_json(data, STATUS_SCHEMA) == {**status, "e_c": None}
+    with pytest.raises(SchemaError, match="unknown"):
+        decode_json(data, EVENT_SCHEMA)
+    with pytest.raises(SchemaError, match="object"):
+        decode_json(b"[1, 2]")
+    with pytest.raises(SchemaError, match="schema"):
+        decode_json(b'{"state": "x"}')
+    with pytest.raises(SchemaError, match="UTF-8 JSON"):
+        decode_json(b"\xff{")
+
+
+def test_docs_describe_every_field() -> None:
+    doc = (REPO / "docs" / "telemetry.md").read_text(encoding="utf-8")
+    for name, offset in FIELD_OFFSETS.items():
+        assert f"| {offset} | `{name}` |" in doc, name
+    for text in (STATUS_SCHEMA, EVENT_SCHEMA, "scouting/multicast/enabled", "cmd/stop", "alive"):
+        assert text in doc
+
+
+# --- endpoints and sessions --------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("endpoint", "ok"),
+    [
+        ("tcp/127.0.0.1:7447", True),
+        ("tcp/localhost:7447", True),
+        ("tcp/[::1]:7447", True),
+        ("tcp/127.0.0.1:1", True),
+        ("tcp/127.0.0.1:65535", True),
+        ("tcp/127.0.0.1:0", False),
+        ("tcp/127.0.0.1:65536", False),
+        ("tcp/127.0.0.1", False),
+        ("tcp/127.0.0.1:", False),
+        ("tcp/0.0.0.0:7447", False),
+        ("tcp/[::]:7447", False),
+        ("tcp/127.0.0.2:7447", False),
+        ("tcp/192.168.1.20:7447", False),
+        ("udp/127.0.0.1:7447", False),
+        ("udp/224.0.0.224:7446", False),
+        ("tls/127.0.0.1:7447", False),
+        ("tcp/127.0.0.1:7447#iface=lo", False),
+        ("tcp/example.com:7447", False),
+        ("", False),
+        ("tcp/127.0.0.1:7447\n", False),
+    ],
+)
+def test_check_endpoint(endpoint: str, ok: bool) -> None:
+    reason = check_endpoint(endpoint)
+    if ok:
+        assert reason is None
+    else:
+        assert reason
+        assert "\n" not in reason
+
+
+def test_open_session_refuses() -> None:
+    with pytest.raises(TelemetryError, match="loopback"):
+        open_session(["tcp/0.0.0.0:7447"], [])
+    with pytest.raises(TelemetryError, match="no endpoint"):
+        open_session([], [])
+    a, ep = listen_session()
+    try:
+        with pytest.raises(TelemetryError, match="in use") as info:
+            open_session([ep], [], shared_memory=False)
+        assert "\n" not in str(info.value)
+        assert ".rs:" not in str(info.value)
+    finally:
+        close_quietly(a)
+
+
+def test_keys() -> None:
+    assert KEYS.telemetry == "vfctest/arm1/telemetry"
+    assert KEYS.status == "vfctest/arm1/status"
+    assert KEYS.events == "vfctest/arm1/events"
+    assert KEYS.cmd_stop == "vfctest/arm1/cmd/stop"
+    assert KEYS.alive == "vfctest/arm1/alive"
+    assert Keys("lab/vfc", "a").telemetry == "lab/vfc/a/telemetry"
+    for prefix, arm in (("vfc", "a/b"), ("vfc", "*"), ("/vfc", "a"), ("vfc", ""), ("v c", "a")):
+        with pytest.raises(TelemetryError):
+            Keys(prefix, arm)
+
+
+# --- the publisher over loopback ---------------------------------------------------------
+def test_telemetry_arrives_exactly(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+    sub = b.declare_subscriber(KEYS.telemetry, zenoh.handlers.FifoChannel(100))
+    pub = TelemetryPublisher(a, KEYS, settings(batch_cycles=5))
+    try:
+        assert wait_for(lambda: pub.has_subscribers)
+        pub.start()
+        rows = [make_row(i) for i in range(23)]
+        for row in rows:
+            pub.offer(row)
+        pub.flush()  # the last 3
+        batches = receive(sub, len(rows))
+        assert [len(b) for b in batches] == [5, 5, 5, 5, 3]
+        assert all(b.dropped_before == 0 for b in batches)
+        got = rows_of(batches)
+        for k, name in enumerate(SAMPLE_FIELDS):
+            np.testing.assert_array_equal(got[name], [r[k] for r in rows])
+        pub.close()
+        stats = pub.stats
+        assert stats["offered"] == stats["published"] == 23
+        assert (stats["dropped"], stats["messages"], stats["send_errors"]) == (0, 5, 0)
+        pub.close()  # idempotent
+        pub.offer(make_row(99))  # after close: ignored, counted when its batch would go
+    finally:
+        pub.close()
+        undeclare_quietly(sub)
+
+
+def test_status_at_its_rate(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+    sub = b.declare_subscriber(KEYS.status, zenoh.handlers.FifoChannel(100))
+    pub = TelemetryPublisher(a, KEYS, settings(batch_cycles=4, status_s=0.1))
+    try:
+        assert wait_for(lambda: is_matching(pub._pub_status))
+        pub.update_status(state="running", controller="two_loop", deadline_misses=2)
+        for i in range(8):
+            pub.offer(make_row(i))
+        pub.start()
+        time.sleep(1.0)
+        statuses = json_messages(sub)
+        assert 6 <= len(statuses) <= 14, len(statuses)
+        assert all(s["schema"] == STATUS_SCHEMA for s in statuses)
+        last = statuses[-1]
+        assert (last["state"], last["controller"], last["deadline_misses"]) == (
+            "running",
+            "two_loop",
+            2,
+        )
+        assert (last["published"], last["dropped"], last["events_dropped"]) == (8, 0, 0)
+        assert last["cycle"] == 7
+        assert last["tau"] == [make_row(7)[14], make_row(7)[15]]
+        with_lateness = [s for s in statuses if s["lateness_us"] is not None]
+        assert len(with_lateness) == 1  # only the status after the 8 samples were sent
+        assert with_lateness[0]["lateness_us"]["max"] == round(6 * 2.0**-16 * 1e6, 1)
+        assert list(last) == ["schema", *STATUS_FIELDS]
+        with pytest.raises(TypeError, match="published"):
+            pub.update_status(published=3)
+    finally:
+        pub.close()
+        undeclare_quietly(sub)
+
+
+def test_event_arrives(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+    sub = b.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(100))
+    pub = TelemetryPublisher(a, KEYS, settings())
+    try:
+        assert wait_for(lambda: is_matching(pub._pub_events))
+        pub.start()
+        pub.event("fault", "drive 2: EMCY 0x3210", t=1.25, cycle=500)
+        got = collect(sub, 1)
+        assert got == [
+            {
+                "schema": EVENT_SCHEMA,
+                "kind": "fault",
+                "t": 1.25,
+                "cycle": 500,
+                "message": "drive 2: EMCY 0x3210",
+            }
+        ]
+        with pytest.raises(ValueError, match="kind"):
+            pub.event("oops", "x")
+    finally:
+        pub.close()
+        undeclare_quietly(sub)
+
+
+def test_events_bounded_and_counted(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+    sub = b.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(100))
+    pub = TelemetryPublisher(a, KEYS, settings(), event_queue=3)
+    try:
+        assert wait_for(lambda: is_matching(pub._pub_events))
+        for i in range(5):
+            pub.event("state", f"e{i}")
+        assert pub.stats["events_dropped"] == 2
+        pub.close()  # sends what is queued, without a thread ever started
+        got = collect(sub, 3)
+        assert [e["message"] for e in got] == ["e2", "e3", "e4"]
+        assert pub.stats["events"] == 3
+    finally:
+        pub.close()
+        undeclare_quietly(sub)
+
+
+def test_drops_counted_and_explained(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+    sub = b.declare_subscriber(KEYS.telemetry, zenoh.handlers.FifoChannel(100))
+    pub = TelemetryPublisher(a, KEYS, settings(batch_cycles=5, queue_batches=2))
+    try:
+        assert wait_for(lambda: pub.has_subscribers)
+        for i in range(50):  # 10 batches into a queue of 2, the thread not started
+            pub.offer(make_row(i))
+        assert pub.stats["dropped"] == 40
+        pub.start()
+        first = receive(sub, 10)
+        assert [(b.dropped_before, int(b.rows["cycle"][0])) for b in first] == [(40, 40), (0, 45)]
+        # The gap before the first message is what it says was dropped before it.
+        assert int(first[0].rows["cycle"][0]) - 0 == first[0].dropped_before
+        for i in range(50, 60):  # the thread keeps up now
+            pub.offer(make_row(i))
+        later = receive(sub, 10)
+        assert [b.dropped_before for b in later] == [0, 0]
+        pub.close()
+        stats = pub.stats
+        assert (stats["offered"], stats["published"], stats["dropped"]) == (60, 20, 40)
+    finally:
+        pub.close()
+        undeclare_quietly(sub)
+
+
+def test_liveliness_token(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+
+    def alive() -> bool:
+        replies = b.liveliness().get(KEYS.alive, timeout=1.0)
+        return any(r.ok is not None and str(r.ok.key_expr) == KEYS.alive for r in replies)
+
+    pub = TelemetryPublisher(a, KEYS, settings())
+    try:
+        assert wait_for(alive)
+        pub.close()
+        assert wait_for(lambda: not alive())
+    finally:
+        pub.close()
+
+
+def test_remote_stop(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
+    a, b = pair
+    pub = TelemetryPublisher(a, KEYS, settings())
+    events = b.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(10))
+    stopper = b.declare_publisher(KEYS.cmd_stop)
+    try:
+        pub.start()
+        assert not pub.stop_requested.is_set()
+        assert wait_for(lambda: is_matching(stopper))
+        stopper.put("operator:  e-stop\npressed")
+        assert pub.stop_requested.wait(WAIT_S)
+        assert pub.stop_reason == "operator: e-stop pressed"
+        got = collect(events, 1)
+        assert got[0]["kind"] == "stop"
+        assert "operator: e-stop pressed" in got[0]["message"]
+    finally:
+        undeclare_quietly(stopper)
+        undeclare_quietly(events)
+        pub.close()
+
+
+# --- the commands ------------------------------------------------------------------------
+def test_record_writes_a_plottable_run(
+    pair: tuple[zenoh.Session, zenoh.Session], tmp_path: Path
+) -> None:
+    a, b = pair
+    out = tmp_path / "rec"
+    stop = threading.Event()
+    result: list[int] = []
+    pub = TelemetryPublisher(a, KEYS, settings(batch_cycles=10, queue_batches=64))
+    recorder = threading.Thread(
+        target=lambda: result.append(commands.record(b, KEYS, out, 10.0, stop, quiet_s=0.2))
+    )
+    recorder.start()
+    try:
+        assert wait_for(lambda: pub.has_subscribers and is_matching(pub._pub_events))
+        pub.start()
+        pub.update_status(controller="two_loop")
+        # cycles 50..54 never logged by the loop (say, missed feedback): a gap of 5
+        rows = [make_row(i) for i in range(200) if not 50 <= i < 55]
+        for row in rows:
+            pub.offer(row)
+        time.sleep(0.3)  # a status with the controller's name
+        pub.event("state", "completed", cycle=200)
+        pub.close()  # the token goes: record ends once the data stops
+        recorder.join(WAIT_S)
+        assert not recorder.is_alive()
+    finally:
+        stop.set()
+        recorder.join(WAIT_S)
+        pub.close()
+    assert result == [0]
+    samples = read_samples(out / "samples.csv")
+    for k, name in enumerate(COLUMNS):
+        np.testing.assert_array_equal(samples[name], [r[k] for r in rows])
+    header = (out / "samples.csv").read_text().splitlines()[0]
+    assert header == ",".join(COLUMNS)
+    extra = np.loadtxt(out / "telemetry.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(extra[:, 2], [r[16] for r in rows])
+    info = json.loads((out / "recording.json").read_text())
+    assert info["outcome"] == "service ended"
+    assert (info["received"], info["messages"], info["rejected"]) == (195, 20, 0)
+    assert (info["first_cycle"], info["last_cycle"]) == (0, 199)
+    assert info["gaps"]["missing_cycles"] == 5
+    assert info["gaps"]["gap_count"] == 1
+    assert info["gaps"]["publisher_dropped"] == 0
+    assert info["controller"] == "two_loop"
+    assert info["events"][-1]["message"] == "completed"
+    paths = write_figures(out)
+    assert len(paths) == 4
+    assert all(p.stat().st_size > 0 for p in paths)
+    # A second recording into the same directory is refused.
+    assert commands.record(b, KEYS, out, 0.1, None) == 2
+
+
+def test_record_nothing_received(pair: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
+    _, b = pair
+    assert commands.record(b, KEYS, tmp_path / "empty", 0.2, None) == 1
+    assert json.loads((tmp_path / "empty" / "recording.json").read_text())["received"] == 0
+
+
+def test_stop_command(pair: tuple[zenoh.Session, zenoh.Session], capsys: Any) -> None:
+    a, b = pair
+    t0 = time.monotonic()
+    assert commands.stop(b, KEYS, "nobody home", 0.5) == 1
+    assert time.monotonic() - t0 < 2.0
+    assert "no service" in capsys.readouterr().err
+    pub = TelemetryPublisher(a, KEYS, settings())
+    try:
+        pub.start()
+        assert commands.stop(b, KEYS, "bench test", WAIT_S) == 0
+        assert pub.stop_requested.is_set()
+        assert pub.stop_reason == "bench test"
+        assert "stop delivered to vfctest/arm1/cmd/stop" in capsys.readouterr().out
+    finally:
+        pub.close()
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("tty", [False, True])
+def test_monitor_prints_status_and_events(
+    pair: tuple[zenoh.Session, zenoh.Session], tty: bool
+) -> None:
+    a, b = pair
+    out = _Terminal() if tty else io.StringIO()
+    stop = threading.Event()
+    result: list[int] = []
+    pub = TelemetryPublisher(a, KEYS, settings(status_s=0.05))
+    viewer = threading.Thread(
+        target=lambda: result.append(commands.monitor(b, KEYS, stop, 0.1, out=out))
+    )
+    viewer.start()
+    try:
+        assert wait_for(lambda: is_matching(pub._pub_status) and is_matching(pub._pub_events))
+        pub.update_status(state="running", e_c=0.00125, speed=0.1, tau=[1.0, -2.0])
+        pub.start()
+        pub.event("fault", "drive 1: EMCY 0x2310", cycle=12)
+        assert wait_for(lambda: "e_C +1.250 mm" in out.getvalue() and "EMCY" in out.getvalue())
+    finally:
+        stop.set()
+        viewer.join(WAIT_S)
+        pub.close()
+    assert result == [0]
+    text = out.getvalue()
+    assert "event fault at cycle 12: drive 1: EMCY 0x2310" in text
+    assert "running" in text
+    assert "tau +1.00 -2.00 N m" in text
+    # On a terminal the view is redrawn in place; otherwise plain lines.
+    assert ("\r\x1b[K" in text) == tty
+
+
+def test_no_new_files_in_dev_shm() -> None:
+    assert _shm_names() - SHM_BEFORE == set()

@@ -1,0 +1,432 @@
+"""The subscriber side: `vfc-hil record`, `vfc-hil monitor` and `vfc-hil stop`.
+
+Each takes an open session (see session.open_session) and the arm's keys and returns an exit
+code; none of them opens or closes the session. Every wait is bounded: zenoh's channels have
+no receive timeout, so they are polled every POLL_S while waiting on a threading.Event.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+import zenoh
+
+from ..samplelog import COLUMNS
+from ..samplelog import FILENAME as SAMPLES_FILE
+from .schema import (
+    EVENT_SCHEMA,
+    STATUS_SCHEMA,
+    Batch,
+    SchemaError,
+    decode_batch,
+    decode_json,
+)
+from .session import Keys, is_matching, undeclare_quietly
+
+POLL_S = 0.01  # how often the channels are looked at while nothing arrives
+RECORD_QUEUE = 4096  # telemetry messages buffered by zenoh for `record` (~7 min at 10/s)
+RECORD_QUIET_S = 0.5  # after the service's token goes, how long without data ends `record`
+MAX_EVENTS_KEPT = 1000  # events kept in recording.json
+STOP_ACK_S = 1.0  # after the stop is put, how long to wait for the service's acknowledgement
+
+RECORDING_FILE = "recording.json"
+RECORDING_SCHEMA = "vfc-hil/recording/1"
+EXTRA_FILE = "telemetry.csv"  # what samples.csv has no column for
+EXTRA_COLUMNS: tuple[str, ...] = ("t", "cycle", "lateness", "statusword1", "statusword2")
+
+EXIT_OK = 0
+EXIT_NOTHING = 1
+EXIT_USAGE = 2
+
+
+def _err(message: str) -> None:
+    print(f"vfc-hil: {message}", file=sys.stderr)
+
+
+def _fifo(capacity: int) -> zenoh.handlers.FifoChannel[zenoh.Sample]:
+    return zenoh.handlers.FifoChannel(capacity)
+
+
+def _drain(sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]]) -> list[zenoh.Sample]:
+    got = []
+    while (sample := sub.try_recv()) is not None:
+        got.append(sample)
+    return got
+
+
+def _json(sample: zenoh.Sample, schema: str) -> dict[str, Any] | None:
+    try:
+        return decode_json(sample.payload.to_bytes(), schema)
+    except SchemaError:
+        return None
+
+
+def _alive_changes(sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]]) -> list[bool]:
+    return [s.kind == zenoh.SampleKind.PUT for s in _drain(sub)]
+
+
+# --- record ------------------------------------------------------------------------------
+def _csv_rows(rows: dict[str, Any], names: tuple[str, ...]) -> str:
+    # .tolist() gives Python floats and ints, whose repr is what SampleLog writes.
+    columns = [rows[name].tolist() for name in names]
+    return "".join(",".join(map(repr, r)) + "\n" for r in zip(*columns, strict=True))
+
+
+class _Recording:
+    """samples.csv (the columns of vfc_hil.samplelog, same text format), telemetry.csv (the
+    fields samples.csv has no column for) and the counts for recording.json."""
+
+    def __init__(self, out: Path) -> None:
+        self.samples = (out / SAMPLES_FILE).open("w", encoding="ascii", newline="\n")
+        self.extra = (out / EXTRA_FILE).open("w", encoding="ascii", newline="\n")
+        self.samples.write(",".join(COLUMNS) + "\n")
+        self.extra.write(",".join(EXTRA_COLUMNS) + "\n")
+        self.messages = 0
+        self.received = 0
+        self.rejected = 0
+        self.dropped_reported = 0
+        self.dropped_before_first: int | None = None
+        self.first_cycle: int | None = None
+        self.last_cycle: int | None = None
+        self.missing_cycles = 0
+        self.gap_count = 0
+        self.out_of_order = 0
+
+    def add(self, batch: Batch) -> None:
+        self.messages += 1
+        if self.dropped_before_first is None:
+            self.dropped_before_first = batch.dropped_before
+        else:
+            self.dropped_reported += batch.dropped_before
+        n = len(batch)
+        if n == 0:
+            return
+        rows = batch.rows
+        cycles = rows["cycle"].astype(np.int64)
+        if self.last_cycle is None:
+            self.first_cycle = int(cycles[0])
+            steps = np.diff(cycles)
+        else:
+            steps = np.diff(cycles, prepend=self.last_cycle)
+        self.missing_cycles += int(np.sum(steps[steps > 1] - 1))
+        self.gap_count += int(np.count_nonzero(steps > 1))
+        self.out_of_order += int(np.count_nonzero(steps <= 0))
+        self.last_cycle = int(cycles[-1])
+        self.received += n
+        # .tolist() gives Python floats and ints, whose repr is what SampleLog writes.
+        self.samples.write(_csv_rows(rows, COLUMNS))
+        self.extra.write(_csv_rows(rows, EXTRA_COLUMNS))
+        self.samples.flush()
+        self.extra.flush()
+
+    def close(self) -> None:
+        self.samples.close()
+        self.extra.close()
+
+    def gaps(self) -> dict[str, Any]:
+        return {
+            "publisher_dropped": self.dropped_reported,
+            "dropped_before_first_message": self.dropped_before_first,
+            "missing_cycles": self.missing_cycles,
+            "gap_count": self.gap_count,
+            "out_of_order": self.out_of_order,
+        }
+
+
+def _write_json(path: Path, obj: dict[str, Any]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def record(
+    session: zenoh.Session,
+    keys: Keys,
+    out: Path,
+    duration_s: float | None,
+    stop: threading.Event | None,
+    *,
+    quiet_s: float = RECORD_QUIET_S,
+) -> int:
+    """Write what arrives on `keys.telemetry` into the run directory `out`.
+
+    Ends after `duration_s` (None: no limit), when `stop` is set, on Ctrl-C, or once the
+    service's liveliness token has gone and `quiet_s` passed without data. Exit 0 if samples
+    were recorded, 1 if none arrived, 2 if `out` already holds a samples.csv.
+    """
+    out = Path(out)
+    if (out / SAMPLES_FILE).exists():
+        _err(f"error: {out / SAMPLES_FILE} exists: record into a new directory")
+        return EXIT_USAGE
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        rec = _Recording(out)
+    except OSError as exc:
+        _err(f"error: cannot write into {out}: {exc}")
+        return EXIT_USAGE
+    stop = stop if stop is not None else threading.Event()
+    started = dt.datetime.now(dt.UTC)
+    t0 = time.monotonic()
+    deadline = None if duration_s is None else t0 + duration_s
+    events: list[dict[str, Any]] = []
+    events_seen = 0
+    last_status: dict[str, Any] | None = None
+    alive: bool | None = None
+    gone_at: float | None = None
+    outcome = "stopped"
+    warned = False
+    entities: list[Any] = []
+    print(
+        f"recording {keys.telemetry} into {out}"
+        + (f" for {duration_s:g} s" if duration_s is not None else " (Ctrl-C ends)")
+    )
+    try:
+        tel = session.declare_subscriber(keys.telemetry, _fifo(RECORD_QUEUE))
+        entities.append(tel)
+        ev_sub = session.declare_subscriber(keys.events, _fifo(256))
+        entities.append(ev_sub)
+        st_sub = session.declare_subscriber(keys.status, zenoh.handlers.RingChannel(1))
+        entities.append(st_sub)
+        al_sub = session.liveliness().declare_subscriber(keys.alive, _fifo(16), history=True)
+        entities.append(al_sub)
+        last_data = t0
+        while True:
+            samples = _drain(tel)
+            for sample in samples:
+                try:
+                    rec.add(decode_batch(sample.payload.to_bytes()))
+                except SchemaError as exc:
+                    rec.rejected += 1
+                    if not warned:
+                        _err(f"skipping a message on {keys.telemetry}: {exc}")
+                        warned = True
+            for sample in _drain(ev_sub):
+                ev = _json(sample, EVENT_SCHEMA)
+                if ev is not None:
+                    events_seen += 1
+                    if len(events) < MAX_EVENTS_KEPT:
+                        events.append(ev)
+            for sample in _drain(st_sub):
+                last_status = _json(sample, STATUS_SCHEMA) or last_status
+            for present in _alive_changes(al_sub):
+                alive = present
+                gone_at = None if present else time.monotonic()
+            now = time.monotonic()
+            if samples:
+                last_data = now
+            if stop.is_set():
+                outcome = "stopped"
+                break
+            if deadline is not None and now >= deadline:
+                outcome = "duration"
+                break
+            if gone_at is not None and now - max(gone_at, last_data) >= quiet_s:
+                outcome = "service ended"
+                break
+            if not samples:
+                stop.wait(POLL_S)
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+    finally:
+        for entity in reversed(entities):
+            undeclare_quietly(entity)
+        rec.close()
+        _write_json(
+            out / RECORDING_FILE,
+            {
+                "schema": RECORDING_SCHEMA,
+                "command": "record",
+                "key": keys.telemetry,
+                "started_utc": started.isoformat(timespec="milliseconds"),
+                "wall_s": round(time.monotonic() - t0, 3),
+                "outcome": outcome,
+                "messages": rec.messages,
+                "received": rec.received,
+                "rejected": rec.rejected,
+                "first_cycle": rec.first_cycle,
+                "last_cycle": rec.last_cycle,
+                "gaps": rec.gaps(),
+                "service_alive_at_end": alive,
+                "controller": (last_status or {}).get("controller"),
+                "last_status": last_status,
+                "events": events,
+                "events_seen": events_seen,
+                "files": {"samples": SAMPLES_FILE, "telemetry": EXTRA_FILE},
+            },
+        )
+    gaps = rec.gaps()
+    print(
+        f"recorded {rec.received} samples in {rec.messages} messages ({outcome}): "
+        f"{gaps['missing_cycles']} cycles missing, {gaps['publisher_dropped']} dropped by the "
+        f"publisher; {out / RECORDING_FILE}"
+    )
+    if rec.received == 0:
+        _err(f"no telemetry arrived on {keys.telemetry}")
+        return EXIT_NOTHING
+    return EXIT_OK
+
+
+# --- monitor -----------------------------------------------------------------------------
+def _num(v: Any, fmt: str, scale: float = 1.0) -> str:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return "-"
+    if fmt == "d":
+        return str(int(v))
+    return format(v * scale, fmt)
+
+
+def view_line(status: dict[str, Any] | None, latest: dict[str, Any], drops: int) -> str:
+    """One line of the live view: the status, its values replaced by a newer sample's."""
+    s = dict(status or {})
+    if latest and (not isinstance(s.get("cycle"), int) or latest["cycle"] > s["cycle"]):
+        s.update(latest)
+    tau_v, late_v = s.get("tau"), s.get("lateness_us")
+    tau: list[Any] = tau_v if isinstance(tau_v, list) else []
+    late: dict[str, Any] = late_v if isinstance(late_v, dict) else {}
+    return (
+        f"{s.get('state') or '?':<11} cycle {_num(s.get('cycle'), 'd')}  "
+        f"t {_num(s.get('t'), '.2f')} s  e_C {_num(s.get('e_c'), '+.3f', 1e3)} mm  "
+        f"speed {_num(s.get('speed'), '.4f')} m/s  "
+        f"tau {' '.join(_num(x, '+.2f') for x in tau) or '-'} N m  "
+        f"late p50/p99/max {'/'.join(_num(late.get(k), '.0f') for k in ('p50', 'p99', 'max'))}"
+        f" us  misses {_num(s.get('deadline_misses'), 'd')}  "
+        f"drops {_num(s.get('dropped'), 'd')}+{drops}"
+    )
+
+
+def monitor(
+    session: zenoh.Session,
+    keys: Keys,
+    stop: threading.Event,
+    refresh_s: float,
+    *,
+    out: TextIO | None = None,
+) -> int:
+    """A live view of the arm until `stop` is set or Ctrl-C.
+
+    On a terminal one line is redrawn every `refresh_s`; otherwise one line is printed per
+    status message. Events and the service coming and going are printed as lines of their own.
+    "drops A+B": A samples dropped by the publisher (its status), B missing here.
+    """
+    out = out if out is not None else sys.stdout
+    tty = out.isatty()
+    status: dict[str, Any] | None = None
+    latest: dict[str, Any] = {}
+    last_cycle: int | None = None
+    drops = 0
+    entities: list[Any] = []
+    drawn = False
+
+    def say(line: str) -> None:
+        nonlocal drawn
+        out.write(("\r\x1b[K" if drawn else "") + line + "\n")
+        drawn = False
+
+    say(f"monitoring {keys.base} (Ctrl-C ends)")
+    next_draw = time.monotonic()
+    try:
+        st_sub = session.declare_subscriber(keys.status, _fifo(64))
+        entities.append(st_sub)
+        tel = session.declare_subscriber(keys.telemetry, zenoh.handlers.RingChannel(64))
+        entities.append(tel)
+        ev_sub = session.declare_subscriber(keys.events, _fifo(64))
+        entities.append(ev_sub)
+        al_sub = session.liveliness().declare_subscriber(keys.alive, _fifo(16), history=True)
+        entities.append(al_sub)
+        while not stop.is_set():
+            for present in _alive_changes(al_sub):
+                say(f"service {'up' if present else 'gone'}: {keys.alive}")
+            for sample in _drain(ev_sub):
+                ev = _json(sample, EVENT_SCHEMA)
+                if ev is not None:
+                    where = f" at cycle {ev['cycle']}" if ev.get("cycle") is not None else ""
+                    say(f"event {ev.get('kind')}{where}: {ev.get('message')}")
+            for sample in _drain(tel):
+                try:
+                    batch = decode_batch(sample.payload.to_bytes())
+                except SchemaError:
+                    continue
+                if len(batch) == 0:
+                    continue
+                first = int(batch.rows["cycle"][0])
+                if last_cycle is not None and first > last_cycle + 1:
+                    drops += first - last_cycle - 1
+                last_cycle = int(batch.rows["cycle"][-1])
+                r = batch.rows
+                latest = {
+                    "cycle": last_cycle,
+                    "t": float(r["t"][-1]),
+                    "e_c": float(r["e_c"][-1]),
+                    "speed": float(r["speed"][-1]),
+                    "tau": [float(r["tau1"][-1]), float(r["tau2"][-1])],
+                }
+            for sample in _drain(st_sub):
+                got = _json(sample, STATUS_SCHEMA)
+                if got is not None:
+                    status = got
+                    if not tty:
+                        say(view_line(status, {}, drops))
+            now = time.monotonic()
+            if tty and now >= next_draw and (status is not None or latest):
+                out.write("\r\x1b[K" + view_line(status, latest, drops))
+                drawn = True
+                next_draw = now + refresh_s
+            out.flush()
+            stop.wait(POLL_S)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for entity in reversed(entities):
+            undeclare_quietly(entity)
+        if drawn:
+            out.write("\n")
+        out.flush()
+    return EXIT_OK
+
+
+# --- stop --------------------------------------------------------------------------------
+def stop(
+    session: zenoh.Session, keys: Keys, reason: str, wait_s: float, *, ack_s: float = STOP_ACK_S
+) -> int:
+    """Put `reason` on `keys.cmd_stop` once a service subscribes to it (within `wait_s`).
+
+    Exit 0 once delivered (the service's acknowledging event is reported when it comes within
+    `ack_s`), 1 if no service subscribed within `wait_s`.
+    """
+    entities: list[Any] = []
+    try:
+        events = session.declare_subscriber(keys.events, _fifo(64))
+        entities.append(events)
+        pub = session.declare_publisher(
+            keys.cmd_stop,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+        )
+        entities.append(pub)
+        deadline = time.monotonic() + wait_s
+        while not is_matching(pub):
+            if time.monotonic() >= deadline:
+                _err(f"no service subscribed to {keys.cmd_stop} within {wait_s:g} s")
+                return EXIT_NOTHING
+            time.sleep(POLL_S)
+        pub.put(reason.encode("utf-8"))
+        ack_until = time.monotonic() + ack_s
+        while time.monotonic() < ack_until:
+            for sample in _drain(events):
+                ev = _json(sample, EVENT_SCHEMA)
+                if ev is not None and ev.get("kind") == "stop":
+                    print(f"stop delivered to {keys.cmd_stop}; the service: {ev.get('message')}")
+                    return EXIT_OK
+            time.sleep(POLL_S)
+        print(f"stop delivered to {keys.cmd_stop} (no acknowledgement within {ack_s:g} s)")
+        return EXIT_OK
+    finally:
+        for entity in reversed(entities):
+            undeclare_quietly(entity)
