@@ -206,3 +206,39 @@ def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:
     assert {d["state"] for d in s["drives"].values()} == {p.State.SWITCH_ON_DISABLED.value}
     rows = read_samples(out / "samples.csv")
     assert len(rows["t"]) == s["cycles"] > 400
+
+
+def test_a_terminal_sees_the_live_status_line(tmp_path: Path) -> None:
+    """On a terminal, a real-time run redraws one status line: time, e_C, speed, lateness."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    primary, secondary = pty.openpty()
+    argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
+            "--out", str(tmp_path / "run"), "--no-figures", "--no-telemetry",
+            "--duration", "1", "--set", "run.steady_state_from_s=0.5",
+            "--set", f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+    try:
+        try:
+            proc = subprocess.run(argv, stderr=secondary, stdout=subprocess.DEVNULL, timeout=60,
+                                  check=False)  # fmt: skip
+        finally:
+            os.close(secondary)
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(primary, 65536)
+            except OSError:  # the terminal closed: everything was read
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(primary)
+    assert proc.returncode == 0
+    screen = b"".join(chunks).decode()
+    lines = [part for part in screen.split("\r") if part.strip().startswith("t ")]
+    assert len(lines) >= 2  # redrawn in place, a few times a second
+    assert all(word in lines[-1] for word in ("e_C", "mm", "speed", "m/s", "lateness", "us"))
