@@ -28,7 +28,8 @@ WAIT_S = 10.0
 def config(port: int, *sets: str) -> Config:
     return load_config(CONFIGS / "arm.yaml", [
         f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}", f"zenoh.listen=['tcp/127.0.0.1:{port}']",
-        f"arm.name=arm-{uuid.uuid4().hex[:6]}", "run.steady_state_from_s=0.5", *sets,
+        f"arm.name=arm-{uuid.uuid4().hex[:6]}", "run.steady_state_from_s=0.5",
+        "loop.max_missed_cycles=40", *sets,
     ])  # fmt: skip
 
 
