@@ -208,7 +208,7 @@ def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:
     assert (s["outcome"], s["stop_reason"]) == ("interrupted", "terminated (SIGTERM)")
     assert {d["state"] for d in s["drives"].values()} == {p.State.SWITCH_ON_DISABLED.value}
     rows = read_samples(out / "samples.csv")
-    assert len(rows["t"]) == s["cycles"] > 400
+    assert len(rows["t"]) == s["cycles"] >= 400  # at least the chunk seen before the signal
 
 
 def test_a_terminal_sees_the_live_status_line(tmp_path: Path) -> None:
