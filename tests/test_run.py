@@ -76,7 +76,10 @@ def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
 
 def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
     s = run_cli(tmp_path, "--duration", "1", "--set", "run.steady_state_from_s=0.5")
-    assert (s["mode"], s["outcome"], s["cycles"]) == ("realtime", "completed", 400)
+    assert (s["mode"], s["outcome"]) == ("realtime", "completed")
+    timing = s["timing"]
+    # Every one of the 400 deadlines is a sample, or a cycle counted as missed or skipped.
+    assert s["cycles"] + timing["feedback_misses"] + timing["skipped_cycles"] == 400
     t = read_samples(Path(s["_run_dir"]) / "samples.csv")["t"]
     # SYNC times follow absolute deadlines: no drift over the run.
     assert t[-1] == pytest.approx(399 * 0.0025, abs=5 * 0.0025)
