@@ -248,3 +248,39 @@ def test_a_terminal_sees_the_live_status_line(tmp_path: Path) -> None:
     lines = [part for part in screen.split("\r") if part.strip().startswith("t ")]
     assert len(lines) >= 2  # redrawn in place, a few times a second
     assert all(word in lines[-1] for word in ("e_C", "mm", "speed", "m/s", "lateness", "us"))
+
+
+def test_an_interrupt_during_start_up_disables_the_drives(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SIGTERM after the drives were enabled but before the loop: they are disabled again, the
+    outcome says so, and nothing is left half-written."""
+    from vfc_hil.config import load_config
+    from vfc_hil.drive_master import DriveMaster
+    from vfc_hil.loop import Terminated
+    from vfc_hil.samplelog import SampleLog
+    from vfc_hil.service import run_over_can
+
+    seen: dict[int, p.State] = {}
+    enable = DriveMaster.enable
+    nmt_stop = DriveMaster.nmt_stop
+
+    def enable_then_terminated(self: DriveMaster) -> None:
+        enable(self)
+        raise Terminated()
+
+    def look_then_nmt_stop(self: DriveMaster) -> None:
+        # The drives' state once disabled, read while SDO still answers (before NMT stop).
+        seen.update({node: self.state(node) for node in self.nodes})
+        nmt_stop(self)
+
+    monkeypatch.setattr(DriveMaster, "enable", enable_then_terminated)
+    monkeypatch.setattr(DriveMaster, "nmt_stop", look_then_nmt_stop)
+    cfg = load_config(CONFIGS / "arm.yaml", [f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}",
+                                             "zenoh.enabled=false"])  # fmt: skip
+    with SampleLog(tmp_path / "samples.csv", 100) as log:
+        outcome = run_over_can(cfg, log, lockstep=True)
+    assert (outcome.result.outcome, outcome.result.stop_reason) == (
+        "interrupted", "terminated (SIGTERM)"
+    )  # fmt: skip
+    assert seen == {1: p.State.SWITCH_ON_DISABLED, 2: p.State.SWITCH_ON_DISABLED}

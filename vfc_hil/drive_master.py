@@ -7,6 +7,7 @@ its PDOs with the codec, since canopen's PDO and 402 helpers are too slow for a 
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import threading
 import time
@@ -138,6 +139,16 @@ class DriveMaster:
             if time.monotonic() > deadline:
                 raise DriveError(f"drive {node_id} is in '{state.value}', expected '{want.value}'")
             time.sleep(STATE_POLL_S)
+
+    def disable_all(self) -> None:
+        """Best effort, for a start-up cut short: disable voltage on every drive, then NMT stop.
+
+        Every drive is tried even when one does not answer; nothing here raises.
+        """
+        for node_id in self.nodes:
+            with contextlib.suppress(DriveError):
+                self.write_controlword(node_id, p.CONTROLWORD[p.Command.DISABLE_VOLTAGE])
+        self.nmt_stop()
 
     def nmt_stop(self) -> None:
         """NMT stop to every drive: PDOs off, the drive quiet but for its heartbeat."""

@@ -20,7 +20,7 @@ from .build import build_controller, build_field
 from .config import Config, ConfigError
 from .controllers import ControlStep
 from .drive_master import DriveError, DriveMaster
-from .loop import CyclicLoop, LoopResult, LoopSettings, Timing
+from .loop import CyclicLoop, LoopResult, LoopSettings, Terminated, Timing
 from .realtime import realtime_settings
 from .samplelog import SampleLog
 
@@ -158,6 +158,14 @@ def run_over_can(
                 if telemetry is not None:
                     telemetry.event("fault", str(exc), cycle=0)
                 result = LoopResult("stopped", str(exc), 0, Timing(), {})
+                return RunOutcome(result, warnings, None)
+            except KeyboardInterrupt as why:  # Ctrl-C or SIGTERM before the loop started
+                master.disable_all()
+                master.release_bus()
+                reason = "terminated (SIGTERM)" if isinstance(why, Terminated) else "interrupted"
+                if telemetry is not None:
+                    telemetry.event("stop", f"{reason} during start-up", cycle=0)
+                result = LoopResult("interrupted", reason, 0, Timing(), {})
                 return RunOutcome(result, warnings, None)
             master.release_bus()
             field = build_field(cfg)
