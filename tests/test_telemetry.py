@@ -308,12 +308,12 @@ def test_docs_describe_every_field() -> None:
         ("tcp/127.0.0.1:65536", False),
         ("tcp/127.0.0.1", False),
         ("tcp/127.0.0.1:", False),
-        ("tcp/0.0.0.0:7447", False),
-        ("tcp/[::]:7447", False),
+        ("tcp/0.0.0.0:7447", False),  # forbid: the guard must refuse every-interface binds
+        ("tcp/[::]:7447", False),  # forbid
         ("tcp/127.0.0.2:7447", False),
         ("tcp/192.168.1.20:7447", False),
         ("udp/127.0.0.1:7447", False),
-        ("udp/224.0.0.224:7446", False),
+        ("udp/224.0.0.224:7446", False),  # forbid: the guard must refuse multicast
         ("tls/127.0.0.1:7447", False),
         ("tcp/127.0.0.1:7447#iface=lo", False),
         ("tcp/example.com:7447", False),
@@ -332,7 +332,7 @@ def test_check_endpoint(endpoint: str, ok: bool) -> None:
 
 def test_open_session_refuses() -> None:
     with pytest.raises(TelemetryError, match="loopback"):
-        open_session(["tcp/0.0.0.0:7447"], [])
+        open_session(["tcp/0.0.0.0:7447"], [])  # forbid: refused before zenoh is called
     with pytest.raises(TelemetryError, match="no endpoint"):
         open_session([], [])
     a, ep = listen_session()

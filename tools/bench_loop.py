@@ -89,6 +89,7 @@ def main() -> int:
             sets = [*base, f"loop.period_s={period}", f"loop.feedback_timeout_s={0.85 * period}",
                     f"plant.substeps={substeps}",
                     f"loop.max_missed_cycles={MISSES_TOLERATED}"]  # fmt: skip
+            compute_p50: dict[bool, float] = {}
             for telemetry in (False, True):
                 out = Path(tmp) / f"rt{hz}{'-tel' if telemetry else ''}"
                 s, wall, cpu = run(args.config, out, sets, lockstep=False, telemetry=telemetry)
@@ -100,6 +101,7 @@ def main() -> int:
                     ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
                 else:
                     ok &= rate < MISS_TARGET_1K
+                compute_p50[telemetry] = t["compute_us"]["p50"]
                 tel = s.get("telemetry") or {}
                 drops = f"  dropped {tel.get('dropped')}" if telemetry else ""
                 print(
@@ -109,6 +111,8 @@ def main() -> int:
                     f"{t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % of a core"
                     f"{drops}  [{s['outcome']}]"
                 )
+            cost = compute_p50[True] - compute_p50[False]
+            print(f"  {hz:5d} Hz  publisher cost in the loop: {cost:+.1f} us a cycle (compute p50)")
         s, wall, _ = run(args.config, Path(tmp) / "lockstep", base, lockstep=True)
         loop_s = s["timing"]["loop_s"]
         speed = s["duration_s"] / loop_s

@@ -37,10 +37,6 @@ class ArmParams:
         th5 = g0 * m2 * lc2
         return th1, th2, th3, th4, th5
 
-    @property
-    def reach_m(self) -> float:
-        return self.link_length_m[0] + self.link_length_m[1]
-
 
 STANDARD_GRAVITY_MPS2 = 9.81
 

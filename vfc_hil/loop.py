@@ -123,8 +123,6 @@ class CyclicLoop:
         self._unwrap = [p.PositionUnwrapper() for _ in drives]
         self._tpdo_index = {p.TPDO1_BASE + d.node_id: i for i, d in enumerate(drives)}
         self._emcy_node = {p.EMCY_BASE + d.node_id: d.node_id for d in drives}
-        self._heartbeat_node = {p.HEARTBEAT_BASE + d.node_id: d.node_id for d in drives}
-        self.last_heartbeat: dict[int, float] = {}
         self._sync = frame(p.SYNC_ID)
         self._heartbeat = frame(
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
@@ -179,6 +177,7 @@ class CyclicLoop:
                 self._other_frame(cob, msg)
 
     def _other_frame(self, cob: int, msg: can.Message) -> None:
+        """A frame other than a TPDO: an EMCY stops the run; anything else is ignored here."""
         node = self._emcy_node.get(cob)
         if node is not None:
             try:
@@ -190,10 +189,6 @@ class CyclicLoop:
                     f"drive {node}: EMCY 0x{emcy.error_code:04X} "
                     f"(error register 0x{emcy.error_register:02X})"
                 )
-            return
-        node = self._heartbeat_node.get(cob)
-        if node is not None:
-            self.last_heartbeat[node] = self.clock()
 
     def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
         send = self.bus.send

@@ -228,7 +228,6 @@ STATUSWORD_PATTERN: Final[dict[State, tuple[int, int]]] = {
 SW_VOLTAGE_ENABLED: Final = 1 << 4
 SW_WARNING: Final = 1 << 7
 SW_REMOTE: Final = 1 << 9
-SW_FAULT: Final = 1 << 3
 
 
 def decode_state(statusword: int) -> State:
