@@ -60,6 +60,8 @@ plant:
 
 limits:
   torque_nm: [150, 15]
+  # The paper's circle keeps the tip in x1 0.12..0.64 m, x2 0.00..0.52 m: a box 0.1 m around it.
+  workspace_m: [[0.0, 0.75], [-0.1, 0.65]]
 
 run:
   duration_s: 20

@@ -8,17 +8,20 @@ error (one line on stderr, never a traceback).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import FrameType
 from typing import Any, Final
 
 import can
 
-from vfc_hil.config import Clock, Config, ConfigError, load_config
+from vfc_hil.config import Clock, Config, ConfigError, load_config, with_injection
+from vfc_hil.injection import FAULT_NAMES, SYNTAX
 
 from .node import SimulatedArm
 
@@ -58,7 +61,33 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         help="override one configuration key, e.g. --set bus.channel=vcan0; repeatable",
     )
+    p.add_argument(
+        "--inject",
+        metavar=SYNTAX,
+        action="append",
+        default=[],
+        help=f"inject a fault from SECONDS of the arm's own time on, into drive NODE (default: "
+        f"every drive), after those of simulator.inject; repeatable. FAULT is one of "
+        f"{FAULT_NAMES}; e.g. --inject drive-fault:2@1.5",
+    )
     return p
+
+
+@contextlib.contextmanager
+def _log_to_stderr() -> Iterator[None]:
+    """The simulation's own INFO lines (injected faults, EMCY, watchdogs) on stderr while it
+    runs; not canopen's."""
+    logger = logging.getLogger(__package__)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{PROG}: %(message)s"))
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
 
 
 def _describe_bus(bus: dict[str, Any]) -> str:
@@ -68,7 +97,7 @@ def _describe_bus(bus: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        cfg: Config = load_config(args.config, args.overrides)
+        cfg: Config = with_injection(load_config(args.config, args.overrides), args.inject)
     except ConfigError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -91,14 +120,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     arm = SimulatedArm(cfg, bus, clock)  # owns the bus from here: stop() shuts it down
     try:
-        arm.start()
-        ids = ", ".join(str(i) for i in cfg.drives.node_ids)
-        print(
-            f"{PROG}: drives {ids} on {_describe_bus(cfg.bus)}, {clock} clock; Ctrl-C to stop",
-            file=sys.stderr,
-            flush=True,
-        )
-        stop.wait()  # a signal's handler sets it
+        with _log_to_stderr():
+            _serve(arm, cfg, clock, stop)
     except can.CanError as exc:  # e.g. the boot-up could not be sent: the interface is down
         print(f"{PROG}: error: CAN bus ({_describe_bus(cfg.bus)}): {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -107,6 +130,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
     return EXIT_OK
+
+
+def _serve(arm: SimulatedArm, cfg: Config, clock: Clock, stop: threading.Event) -> None:
+    """Start the arm, say so in one line, and wait for a stop signal."""
+    arm.start()
+    ids = ", ".join(str(i) for i in cfg.drives.node_ids)
+    injecting = ", ".join(str(spec) for spec in cfg.simulator.inject)
+    faults = f", injecting {injecting}" if injecting else ""
+    print(
+        f"{PROG}: drives {ids} on {_describe_bus(cfg.bus)}, {clock} clock{faults}; Ctrl-C to stop",
+        file=sys.stderr,
+        flush=True,
+    )
+    stop.wait()  # a signal's handler sets it
 
 
 if __name__ == "__main__":

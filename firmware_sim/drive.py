@@ -4,6 +4,10 @@ The device control state machine is the codec's table (`cia402.TRANSITIONS`), so
 the service cannot disagree about it. Nothing here reads a clock or sends a frame: the methods
 that raise an emergency return its EMCY payload and the bus endpoint (`firmware_sim.node`) sends
 it, which keeps every behaviour testable with exact bytes.
+
+The drive protects itself as a real one does: a target torque beyond its limit faults it
+(over-torque), and the loss of its master (heartbeat or SYNC, detected by the bus endpoint)
+makes it react per 0x6007.
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ from vfc_hil.protocols.cia402 import (
     CONTROLWORD,
     EMCY_HEARTBEAT,
     EMCY_NO_ERROR,
+    EMCY_OVER_TORQUE,
+    EMCY_SYNC_LOST,
     ERROR_REGISTER_COMMUNICATION,
     ERROR_REGISTER_GENERIC,
     INT16_MAX,
@@ -71,15 +77,19 @@ class SimDrive:
 
     The rated torque is kept as the drive reports it in 0x6076 (whole mN m), and per-mille
     setpoints are scaled with that value, so the master that reads 0x6076 scales exactly as the
-    drive does.
+    drive does. With `fault_torque_permille`, producing a torque of a greater magnitude faults
+    the drive instead (EMCY 0x8311); None: no such protection.
     """
 
-    def __init__(self, rated_torque_nm: float) -> None:
+    def __init__(self, rated_torque_nm: float, fault_torque_permille: int | None = None) -> None:
         mnm = round(rated_torque_nm * MNM_PER_NM)
         if not 0 < mnm <= UINT32_MAX:
             raise ValueError(f"rated torque {rated_torque_nm!r} N m is not 1..2^32-1 mN m")
+        if fault_torque_permille is not None and fault_torque_permille <= 0:
+            raise ValueError(f"over-torque limit {fault_torque_permille!r} is not > 0 per mille")
         self.rated_torque_mnm: Final = mnm
         self.rated_torque_nm: Final = mnm / MNM_PER_NM
+        self.fault_torque_permille: Final = fault_torque_permille
         self._state = State.SWITCH_ON_DISABLED
         self._controlword = 0
         self._mode = MODE_NONE
@@ -154,27 +164,27 @@ class SimDrive:
     # --- what the master writes ------------------------------------------------------------
     def write_controlword(self, controlword: int) -> list[bytes]:
         """0x6040. Fault reset acts on the rising edge of bit 7 only; returns EMCY payloads."""
-        if not 0 <= controlword <= UINT16_MAX:
-            raise ValueError(f"controlword {controlword!r} is not UNSIGNED16")
-        rising = bool(controlword & FAULT_RESET_BIT) and not self._controlword & FAULT_RESET_BIT
-        self._controlword = controlword
-        command = decode_command(controlword)
-        if command is Command.FAULT_RESET:
-            return self._fault_reset() if rising else []
-        self._command(command)
-        return []
+        emcy = self._set_controlword(controlword)
+        return emcy + self._check_torque()
 
-    def write_mode(self, mode: int) -> None:
+    def write_mode(self, mode: int) -> list[bytes]:
         """0x6060; only cyclic synchronous torque (and 0, no mode) is supported."""
         if mode not in SUPPORTED_MODES:
             raise ValueError(f"mode of operation {mode} is not supported (only {MODE_CST}, CST)")
         self._mode = mode
+        return self._check_torque()
 
-    def write_target_torque(self, permille: int) -> None:
-        """0x6071, in per mille of the rated torque."""
-        if not INT16_MIN <= permille <= INT16_MAX:
-            raise ValueError(f"target torque {permille!r} is not INTEGER16")
-        self._target_permille = permille
+    def write_target_torque(self, permille: int) -> list[bytes]:
+        """0x6071, in per mille of the rated torque; returns EMCY payloads (over-torque)."""
+        self._set_target(permille)
+        return self._check_torque()
+
+    def apply_rpdo(self, controlword: int, target_torque_permille: int) -> list[bytes]:
+        """Both objects of the synchronous RPDO at once, as its SYNC applies them: the torque
+        limit is checked on the pair, not on the old target with the new controlword."""
+        self._set_target(target_torque_permille)
+        emcy = self._set_controlword(controlword)
+        return emcy + self._check_torque()
 
     def write_quick_stop_option(self, option: int) -> None:
         """0x605A."""
@@ -202,16 +212,12 @@ class SimDrive:
 
     def heartbeat_lost(self) -> list[bytes]:
         """The master's heartbeat timed out (while NMT OPERATIONAL): react per 0x6007."""
-        option = self._abort_option
-        if option is AbortConnectionOption.NO_ACTION:
-            return []
-        if option is AbortConnectionOption.FAULT:
-            return self.fault(EMCY_HEARTBEAT, ERROR_REGISTER_COMMUNICATION)
-        if option is AbortConnectionOption.DISABLE_VOLTAGE:
-            self._command(Command.DISABLE_VOLTAGE)
-        else:
-            self._command(Command.QUICK_STOP)
-        return [self._raise_error(EMCY_HEARTBEAT, ERROR_REGISTER_COMMUNICATION)]
+        return self._connection_lost(EMCY_HEARTBEAT)
+
+    def sync_lost(self) -> list[bytes]:
+        """No SYNC within the SYNC watchdog's time while producing torque: the master is as good
+        as gone, so react per 0x6007 as on its heartbeat loss, with EMCY 0x8240."""
+        return self._connection_lost(EMCY_SYNC_LOST)
 
     def nmt_left_operational(self) -> None:
         """NMT stop or pre-operational: a drive producing torque makes a quick stop."""
@@ -219,6 +225,42 @@ class SimDrive:
             self._command(Command.QUICK_STOP)
 
     # --- internals ---------------------------------------------------------------------------
+    def _set_controlword(self, controlword: int) -> list[bytes]:
+        if not 0 <= controlword <= UINT16_MAX:
+            raise ValueError(f"controlword {controlword!r} is not UNSIGNED16")
+        rising = bool(controlword & FAULT_RESET_BIT) and not self._controlword & FAULT_RESET_BIT
+        self._controlword = controlword
+        command = decode_command(controlword)
+        if command is Command.FAULT_RESET:
+            return self._fault_reset() if rising else []
+        self._command(command)
+        return []
+
+    def _set_target(self, permille: int) -> None:
+        if not INT16_MIN <= permille <= INT16_MAX:
+            raise ValueError(f"target torque {permille!r} is not INTEGER16")
+        self._target_permille = permille
+
+    def _check_torque(self) -> list[bytes]:
+        """Over-torque: a drive about to produce more than its limit faults instead."""
+        limit = self.fault_torque_permille
+        if limit is None or not self.producing_torque or abs(self._target_permille) <= limit:
+            return []
+        return self.fault(EMCY_OVER_TORQUE)
+
+    def _connection_lost(self, error_code: int) -> list[bytes]:
+        """The master is lost (heartbeat or SYNC): the reaction 0x6007 asks for, and its EMCY."""
+        option = self._abort_option
+        if option is AbortConnectionOption.NO_ACTION:
+            return []
+        if option is AbortConnectionOption.FAULT:
+            return self.fault(error_code, ERROR_REGISTER_COMMUNICATION)
+        if option is AbortConnectionOption.DISABLE_VOLTAGE:
+            self._command(Command.DISABLE_VOLTAGE)
+        else:
+            self._command(Command.QUICK_STOP)
+        return [self._raise_error(error_code, ERROR_REGISTER_COMMUNICATION)]
+
     def _command(self, command: Command) -> None:
         new = next_state(self._state, command)
         if new is State.QUICK_STOP_ACTIVE and self._state is not State.QUICK_STOP_ACTIVE:

@@ -5,8 +5,13 @@ EDS: SDO server, NMT slave, boot-up and heartbeat producer (0x1017). What `Local
 is done here, packing with the codec (`vfc_hil.protocols.cia402`): ignore PDOs outside NMT
 OPERATIONAL, apply the synchronous RPDO at the next SYNC (the one period of actuation delay of a
 real drive, so the plant itself has none), answer each SYNC with the TPDO, consume the master's
-heartbeat. Frame handlers run on canopen's receive thread, the heartbeat watchdog on its own; one
-lock guards the drives and the plant for both.
+heartbeat, watch for the loss of SYNC, and inject the faults of `simulator.inject`
+(`firmware_sim.faults` says which are active when). Frame handlers run on canopen's receive
+thread; the watchdogs (heartbeat consumer, SYNC) and the delayed frames on a thread of their own;
+one lock guards the drives and the plant for both.
+
+Every frame the arm sends, its own and canopen's (SDO answers, boot-up, heartbeats), passes one
+gate on the bus, which is how a silenced drive sends nothing at all.
 """
 
 from __future__ import annotations
@@ -29,9 +34,12 @@ from canopen.sdo.constants import ABORT_INVALID_VALUE
 
 from vfc_hil.config import Clock, Config
 from vfc_hil.frames import frame
+from vfc_hil.injection import FaultKind
 from vfc_hil.protocols.cia402 import (
     EMCY_BASE,
+    EMCY_DEVICE_HARDWARE,
     EMCY_GENERIC,
+    EMCY_OVER_TORQUE,
     HEARTBEAT_BASE,
     NMT_ID,
     OD_ABORT_CONNECTION_OPTION,
@@ -50,8 +58,10 @@ from vfc_hil.protocols.cia402 import (
     OD_TARGET_TORQUE,
     OD_TORQUE_ACTUAL,
     RPDO1_BASE,
+    SDO_TX_BASE,
     SYNC_ID,
     TPDO1_BASE,
+    Emergency,
     NmtCommand,
     NmtState,
     decode_heartbeat,
@@ -62,6 +72,7 @@ from vfc_hil.protocols.cia402 import (
 )
 
 from .drive import SimDrive
+from .faults import DelayedFrames, FaultSchedule
 from .plant import ArmPlant, plant_from_config
 
 log = logging.getLogger(__name__)
@@ -69,7 +80,7 @@ log = logging.getLogger(__name__)
 CLOCKS: Final = get_args(Clock)
 EDS_PATH: Final = Path(__file__).with_name("cia402_drive.eds")
 
-WATCHDOG_POLL_S: Final = 0.01  # heartbeat consumer check: a loss is seen within timeout + this
+WATCHDOG_POLL_S: Final = 0.01  # heartbeat and SYNC checks: a loss is seen within timeout + this
 NOTIFIER_POLL_S: Final = 0.05  # canopen's receive thread checks its stop flag this often
 THREAD_JOIN_TIMEOUT_S: Final = 2.0  # stop() waits at most this long for the watchdog
 # Realtime: a longer gap between two SYNCs (a stalled master) is integrated as this long, so one
@@ -101,8 +112,40 @@ NMT_ALL_NODES: Final = 0  # NMT node id 0 addresses every node
 SDO_FRAME_LENGTH: Final = 8  # CiA 301: an SDO frame always has 8 bytes
 SYNC_FRAME_LENGTH: Final = 0
 
+# The COB-IDs a drive sends on: what the gate holds back once the drive is silent.
+TRANSMIT_BASES: Final = (EMCY_BASE, TPDO1_BASE, SDO_TX_BASE, HEARTBEAT_BASE)
+INJECTED_STAT: Final = {kind: f"injected_{kind.name.lower()}" for kind in FaultKind}
+
 Frames = list[tuple[int, bytes]]
 FrameHandler = Callable[[int, bytearray, float], None]
+
+
+class _TransmitGate(can.BusABC):
+    """The arm's bus with a gate on sending: a frame for which `muted` is true is not sent.
+
+    Receiving is the wrapped bus's own. Periodic sends (canopen's heartbeats) run on python-can's
+    thread-based task over this gate, so they pass it too.
+    """
+
+    def __init__(self, bus: can.BusABC, muted: Callable[[int], bool]) -> None:
+        self._inner = bus
+        self._muted = muted
+        self.channel_info = f"{bus.channel_info} (firmware-sim transmit gate)"
+        super().__init__(channel=bus.channel_info)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if not self._muted(msg.arbitration_id):
+            self._inner.send(msg, timeout)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self._inner.recv(timeout), True  # the wrapped bus applied its filters
+
+    def fileno(self) -> int:
+        return self._inner.fileno()
+
+    def shutdown(self) -> None:
+        super().shutdown()  # stops the periodic tasks first
+        self._inner.shutdown()
 
 
 @dataclasses.dataclass
@@ -130,6 +173,10 @@ class _Endpoint:
     nmt: NmtState = NmtState.BOOT_UP
     pending: tuple[int, int] | None = None  # (controlword, target torque) of the last RPDO
     consumer: _Consumer = dataclasses.field(default_factory=_Consumer)
+    # The SYNC watchdog: when the last SYNC was heard while producing torque; None: disarmed.
+    sync_heard_s: float | None = None
+    faults: frozenset[FaultKind] = frozenset()  # injected faults active now
+    position_offset: int = 0  # encoder increments added by encoder glitches
 
 
 class SimulatedArm:
@@ -142,6 +189,10 @@ class SimulatedArm:
     offline simulation sample for sample. Torques are latched at SYNC: the plant holds, until
     the next SYNC, what the drives produce once that SYNC's RPDOs are applied; the TPDO reports
     exactly that torque.
+
+    The arm's own time, the time base of injected faults, is the sum of the plant's steps since
+    the first SYNC of the first cyclic phase (0 at that SYNC; exactly k * T at the k-th in
+    lockstep); a later cyclic phase continues it.
     """
 
     def __init__(self, cfg: Config, bus: can.BusABC, clock: Clock) -> None:
@@ -149,7 +200,12 @@ class SimulatedArm:
             raise ValueError(f"clock is one of {', '.join(CLOCKS)}, got {clock!r}")
         self._cfg = cfg
         self._clock = clock
-        self._bus = bus
+        sim = cfg.simulator
+        self._schedule = FaultSchedule(sim.inject, cfg.drives.node_ids)
+        self._silent: set[int] = set()  # node ids of silenced drives (read by the gate)
+        self._sender = {b + n: n for b in TRANSMIT_BASES for n in cfg.drives.node_ids}
+        self._bus: can.BusABC = _TransmitGate(bus, self._is_muted)
+        bus = self._bus
         # The one-period actuation delay comes from the synchronous RPDO, not from the plant.
         no_delay = dataclasses.replace(cfg.plant, actuation_delay_cycles=0)
         self.plant: ArmPlant = plant_from_config(dataclasses.replace(cfg, plant=no_delay))
@@ -159,24 +215,32 @@ class SimulatedArm:
             "malformed": 0,  # frames of a wrong length or content, ignored
             "ignored_pdo": 0,  # RPDOs outside NMT OPERATIONAL
             "heartbeat_lost": 0,  # consumer timeouts
+            "sync_lost": 0,  # SYNC watchdog timeouts
+            "over_torque": 0,  # drives faulted on a target torque beyond their limit
             "send_errors": 0,  # frames the bus refused
             "errors": 0,  # exceptions in a handler (each faults the drives)
+            **{key: 0 for key in INJECTED_STAT.values()},  # injected faults begun, per node
         }
         # Re-entrant: canopen calls back into the SDO read callback from inside our locked
         # sections (entering PRE-OPERATIONAL reads 0x1017 through the SDO server).
         self._lock = threading.RLock()
-        self._stop_event = threading.Event()
+        # The watchdog thread sleeps on this until its next poll or the next delayed frame.
+        self._timer = threading.Condition(threading.Lock())
+        self._stopping = False  # guarded by _timer
+        self._delayed = DelayedFrames()  # guarded by _timer
         self._watchdog: threading.Thread | None = None
         self._started = False
         self._stopped = False
         self._sync_count = 0
         self._last_sync_s: float | None = None
+        self._arm_time_s: float | None = None  # None until the first SYNC of a cyclic phase
+        self._arm_steps = 0  # plant steps taken in cyclic phases
         self._endpoints: dict[int, _Endpoint] = {}
         self._by_rpdo: dict[int, _Endpoint] = {}
         self._heartbeat_ids: set[int] = set()
         for joint, node_id in enumerate(cfg.drives.node_ids):
             node = canopen.LocalNode(node_id, str(EDS_PATH))
-            end = _Endpoint(node_id, joint, node, SimDrive(cfg.drives.rated_torque_nm[joint]))
+            end = _Endpoint(node_id, joint, node, self._new_drive(joint))
             node.add_read_callback(partial(self._on_sdo_read, end))  # type: ignore[no-untyped-call]
             node.add_write_callback(partial(self._on_sdo_write, end))  # type: ignore[no-untyped-call]
             self.network.add_node(node)
@@ -207,6 +271,14 @@ class SimulatedArm:
     def nmt_state(self, node_id: int) -> NmtState:
         return self._endpoints[node_id].nmt
 
+    @property
+    def arm_time_s(self) -> float | None:
+        """The arm's own time, the faults' time base; None before the first cyclic SYNC."""
+        return self._arm_time_s
+
+    def active_faults(self, node_id: int) -> frozenset[FaultKind]:
+        return self._endpoints[node_id].faults
+
     # --- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
         """Start receiving, send each drive's boot-up, enter PRE-OPERATIONAL, start the watchdog."""
@@ -218,7 +290,7 @@ class SimulatedArm:
             for end in self._endpoints.values():
                 self._boot(end)
         self._watchdog = threading.Thread(
-            target=self._watch, name="firmware-sim heartbeat watchdog", daemon=True
+            target=self._watch, name="firmware-sim watchdog", daemon=True
         )
         self._watchdog.start()
 
@@ -227,11 +299,13 @@ class SimulatedArm:
         if self._stopped:
             return
         self._stopped = True
-        self._stop_event.set()
+        with self._timer:
+            self._stopping = True
+            self._timer.notify_all()
         if self._watchdog is not None:
             self._watchdog.join(THREAD_JOIN_TIMEOUT_S)
             if self._watchdog.is_alive():
-                log.error("heartbeat watchdog did not stop within %s s", THREAD_JOIN_TIMEOUT_S)
+                log.error("watchdog thread did not stop within %s s", THREAD_JOIN_TIMEOUT_S)
         for end in self._endpoints.values():
             end.node.nmt.stop_heartbeat()  # type: ignore[no-untyped-call]
         try:
@@ -252,6 +326,13 @@ class SimulatedArm:
         self.stop()
 
     # --- boot and NMT ------------------------------------------------------------------------
+    def _new_drive(self, joint: int) -> SimDrive:
+        """A drive as it powers up, with its over-torque limit."""
+        return SimDrive(
+            self._cfg.drives.rated_torque_nm[joint],
+            fault_torque_permille=self._cfg.simulator.fault_torque_permille[joint],
+        )
+
     def _set_boot_values(self, end: _Endpoint) -> None:
         """Power-on values from the configuration: the heartbeat producer time 0x1017."""
         od = end.node.object_dictionary[OD_PRODUCER_HEARTBEAT_TIME]
@@ -264,9 +345,11 @@ class SimulatedArm:
         end.nmt = NmtState.PRE_OPERATIONAL
         end.pending = None
         end.consumer = _Consumer()
+        end.sync_heard_s = None
         nmt = end.node.nmt
         nmt.send_command(NmtCommand.RESET_NODE)  # canopen sends the boot-up in this state
         nmt.send_command(NmtCommand.ENTER_PRE_OPERATIONAL)  # starts the 0x1017 heartbeat
+        self._keep_silent(end)
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         command: NmtCommand | None = None
@@ -289,7 +372,7 @@ class SimulatedArm:
         if was_operational and new is not NmtState.OPERATIONAL:
             end.drive.nmt_left_operational()
         if command is NmtCommand.RESET_NODE:
-            end.drive = SimDrive(self._cfg.drives.rated_torque_nm[end.joint])
+            end.drive = self._new_drive(end.joint)
             end.node.data_store.clear()
         elif command is NmtCommand.RESET_COMMUNICATION:
             for index in [i for i in end.node.data_store if i in COMMUNICATION_PROFILE]:
@@ -301,6 +384,7 @@ class SimulatedArm:
         end.nmt = new
         if new is not NmtState.OPERATIONAL:
             end.pending = None
+        self._disarm_if_idle(end)
         end.node.nmt.send_command(NMT_ENTER[new])
 
     # --- cyclic path -------------------------------------------------------------------------
@@ -322,39 +406,89 @@ class SimulatedArm:
 
         Real time runs on the frames' timestamps (the virtual bus stamps a frame when it is sent,
         SocketCAN when the kernel receives it), as a drive latches its encoder when SYNC arrives:
-        the time this thread took to wake up does not leak into the plant's time.
+        the time this thread took to wake up does not leak into the plant's time. Injected
+        faults are brought up to the arm's time first, so that this SYNC's TPDO shows them; a
+        drive that lost SYNC hears none of this, but the plant still advances.
         """
         now = timestamp
         if len(data) != SYNC_FRAME_LENGTH:
             self.stats["malformed"] += 1
             return
+        heard_s = time.perf_counter()
         frames: Frames = []
+        late: Frames = []  # delayed TPDOs
         with self._lock:
             self._sync_count += 1
             ends = list(self._endpoints.values())
-            for end in ends:
-                end.drive.sync()
             active = [end for end in ends if end.nmt is NmtState.OPERATIONAL]
             if not active:
+                for end in ends:
+                    if FaultKind.LOST_SYNC not in end.faults:
+                        end.drive.sync()
                 self._last_sync_s = None  # the arm is held until the cyclic phase resumes
                 return
-            self.plant.advance(self._sync_step(now))
-            for end in active:
+            dt = self._sync_step(now)
+            self.plant.advance(dt)
+            frames.extend(self._advance_faults(ends, dt))
+            hearing = [end for end in ends if FaultKind.LOST_SYNC not in end.faults]
+            for end in hearing:
+                end.drive.sync()
+            cyclic = [end for end in active if end in hearing]
+            for end in cyclic:
                 if end.pending is not None:
                     controlword, torque = end.pending
                     end.pending = None
-                    emcy = end.drive.write_controlword(controlword)
-                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
-                    end.drive.write_target_torque(torque)
+                    frames.extend(self._emergencies(end, end.drive.apply_rpdo(controlword, torque)))
             self.plant.command((ends[0].drive.torque_nm, ends[1].drive.torque_nm))
             counts = self.plant.encoder_counts()
-            for end in active:
+            for end in hearing:
+                end.sync_heard_s = heard_s
+                self._disarm_if_idle(end)
+            for end in cyclic:
+                if FaultKind.DROPPED_TPDO in end.faults:
+                    continue
                 drive = end.drive
-                payload = encode_tpdo(
-                    drive.statusword, to_int32(counts[end.joint]), drive.torque_permille
-                )
-                frames.append((TPDO1_BASE + end.node_id, payload))
+                position = to_int32(counts[end.joint] + end.position_offset)
+                payload = encode_tpdo(drive.statusword, position, drive.torque_permille)
+                out = late if FaultKind.DELAYED_TPDO in end.faults else frames
+                out.append((TPDO1_BASE + end.node_id, payload))
         self._send(frames)
+        if late:
+            self._send_later(heard_s + self._cfg.simulator.tpdo_delay_s, late)
+
+    def _advance_faults(self, ends: list[_Endpoint], dt: float) -> Frames:
+        """Bring the arm's time to this SYNC, begin the faults due by then; their EMCY frames."""
+        before = self._arm_time_s
+        if before is None:
+            now = 0.0
+        elif self._clock == "lockstep":
+            if dt > 0.0:
+                self._arm_steps += 1
+            now = self._arm_steps * self._cfg.loop.period_s  # exact k * T, not a float sum
+        else:
+            now = before + dt
+        self._arm_time_s = now
+        if not self._schedule:
+            return []
+        frames: Frames = []
+        for activation in self._schedule.activations(before, now):
+            end = self._endpoints[activation.node_id]
+            kind = activation.spec.kind
+            self.stats[INJECTED_STAT[kind]] += 1
+            log.info(
+                "node %d: injected fault %s begins at SYNC %d, arm time %.6f s: '%s'",
+                end.node_id, kind.value, self._sync_count - 1, now, activation.spec,
+            )  # fmt: skip
+            if kind is FaultKind.SILENT_DRIVE:
+                self._silent.add(end.node_id)
+                self._keep_silent(end)
+            elif kind is FaultKind.ENCODER_GLITCH:
+                end.position_offset += self._cfg.simulator.encoder_glitch_counts
+            elif kind is FaultKind.DRIVE_FAULT:
+                frames.extend(self._emergencies(end, end.drive.fault(EMCY_DEVICE_HARDWARE)))
+        for end in ends:
+            end.faults = self._schedule.active(end.node_id, now)
+        return frames
 
     def _sync_step(self, now: float) -> float:
         """The time since the previous SYNC of this cyclic phase: none at its first SYNC."""
@@ -390,15 +524,33 @@ class SimulatedArm:
             self.network.subscribe(cob_id, self._guard(self._on_heartbeat))
 
     def _watch(self) -> None:
-        """Poll the consumers; a silence longer than the timeout while OPERATIONAL is a loss."""
-        while not self._stop_event.wait(WATCHDOG_POLL_S):
+        """Poll the heartbeat consumers and SYNC watchdogs; send the delayed frames when due."""
+        next_poll = time.perf_counter() + WATCHDOG_POLL_S
+        while True:
+            with self._timer:
+                while True:
+                    if self._stopping:
+                        return
+                    now = time.perf_counter()
+                    next_due = self._delayed.next_due
+                    wake = next_poll if next_due is None else min(next_poll, next_due)
+                    if now >= wake:
+                        break
+                    self._timer.wait(wake - now)
+                due = self._delayed.pop_due(now)
             try:
-                self._check_heartbeats(time.perf_counter())
+                self._send(due)
+                if now >= next_poll:
+                    next_poll = now + WATCHDOG_POLL_S
+                    self._check_watchdogs(now)
             except Exception:
-                self._internal_error("heartbeat watchdog")
+                self._internal_error("watchdog")
 
-    def _check_heartbeats(self, now: float) -> None:
+    def _check_watchdogs(self, now: float) -> None:
+        """A silence longer than its timeout while OPERATIONAL: the master's heartbeat, or SYNC
+        while producing torque, is lost."""
         frames: Frames = []
+        sync_timeout_s = self._cfg.simulator.sync_timeout_ms / MS_PER_S
         with self._lock:
             for end in self._endpoints.values():
                 consumer = end.consumer
@@ -411,9 +563,24 @@ class SimulatedArm:
                 ):
                     consumer.expired = True
                     self.stats["heartbeat_lost"] += 1
-                    emcy = end.drive.heartbeat_lost()
-                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+                    log.info("node %d: master heartbeat lost", end.node_id)
+                    frames.extend(self._emergencies(end, end.drive.heartbeat_lost()))
+                self._disarm_if_idle(end)
+                heard = end.sync_heard_s
+                if heard is not None and now - heard > sync_timeout_s:
+                    end.sync_heard_s = None  # one reaction per loss
+                    self.stats["sync_lost"] += 1
+                    log.info(
+                        "node %d: no SYNC for %.0f ms while producing torque: SYNC lost",
+                        end.node_id, (now - heard) * MS_PER_S,
+                    )  # fmt: skip
+                    frames.extend(self._emergencies(end, end.drive.sync_lost()))
         self._send(frames)
+
+    def _disarm_if_idle(self, end: _Endpoint) -> None:
+        """The SYNC watchdog watches only a drive producing torque in NMT OPERATIONAL."""
+        if end.nmt is not NmtState.OPERATIONAL or not end.drive.producing_torque:
+            end.sync_heard_s = None
 
     # --- SDO: the object dictionary values the drive owns -------------------------------------
     def _on_sdo(self, end: _Endpoint, can_id: int, data: bytearray, timestamp: float) -> None:
@@ -421,6 +588,8 @@ class SimulatedArm:
             self.stats["malformed"] += 1
             return
         end.node.sdo.on_request(can_id, data, timestamp)  # type: ignore[no-untyped-call]
+        with self._lock:
+            self._keep_silent(end)  # a 0x1017 write restarts canopen's heartbeat producer
 
     def _on_sdo_read(
         self, end: _Endpoint, *, index: int, subindex: int, od: ODVariable
@@ -432,7 +601,7 @@ class SimulatedArm:
                 return read(end.drive)
         if index == OD_POSITION_ACTUAL:
             with self._lock:
-                return to_int32(self.plant.encoder_counts()[end.joint])
+                return to_int32(self.plant.encoder_counts()[end.joint] + end.position_offset)
         if index == OD_POSITION_ENCODER_RESOLUTION:
             if subindex == SUB_ENCODER_INCREMENTS:
                 return self._cfg.plant.encoder_counts_per_rev[end.joint]
@@ -453,12 +622,11 @@ class SimulatedArm:
             drive = end.drive
             try:
                 if index == OD_CONTROLWORD:
-                    emcy = drive.write_controlword(value)
-                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+                    frames.extend(self._emergencies(end, drive.write_controlword(value)))
                 elif index == OD_MODES_OF_OPERATION:
-                    drive.write_mode(value)
+                    frames.extend(self._emergencies(end, drive.write_mode(value)))
                 elif index == OD_TARGET_TORQUE:
-                    drive.write_target_torque(value)
+                    frames.extend(self._emergencies(end, drive.write_target_torque(value)))
                 elif index == OD_QUICK_STOP_OPTION:
                     drive.write_quick_stop_option(value)
                 elif index == OD_ABORT_CONNECTION_OPTION:
@@ -470,9 +638,35 @@ class SimulatedArm:
                     "node %d rejects 0x%04X:%02X = %r: %s", end.node_id, index, subindex, value, exc
                 )
                 raise SdoAbortedError(ABORT_INVALID_VALUE) from None
+            self._disarm_if_idle(end)
         self._send(frames)
 
     # --- sending and failures ----------------------------------------------------------------
+    def _emergencies(self, end: _Endpoint, payloads: list[bytes]) -> Frames:
+        """The EMCY frames of what a drive raised, each logged (and counted if over-torque)."""
+        for payload in payloads:
+            code = Emergency.decode(payload).error_code
+            if code == EMCY_OVER_TORQUE:
+                self.stats["over_torque"] += 1
+            log.info("node %d: EMCY 0x%04X", end.node_id, code)
+        return [(EMCY_BASE + end.node_id, payload) for payload in payloads]
+
+    def _is_muted(self, can_id: int) -> bool:
+        """The gate's question: is this frame from a silenced drive? (Any thread, no lock.)"""
+        return self._sender.get(can_id) in self._silent
+
+    def _keep_silent(self, end: _Endpoint) -> None:
+        """A silent drive's heartbeat producer stays stopped (the gate holds it back anyway)."""
+        if end.node_id in self._silent:
+            end.node.nmt.stop_heartbeat()  # type: ignore[no-untyped-call]
+
+    def _send_later(self, due: float, frames: Frames) -> None:
+        """Hand frames to the watchdog thread, to send at `due` (perf_counter seconds)."""
+        with self._timer:
+            for can_id, data in frames:
+                self._delayed.push(due, can_id, data)
+            self._timer.notify()
+
     def _send(self, frames: Frames) -> None:
         for can_id, data in frames:
             message = frame(can_id, data)
@@ -501,8 +695,7 @@ class SimulatedArm:
             with self._lock:
                 self.stats["errors"] += 1
                 for end in self._endpoints.values():
-                    emcy = end.drive.fault(EMCY_GENERIC)
-                    frames.extend((EMCY_BASE + end.node_id, p) for p in emcy)
+                    frames.extend(self._emergencies(end, end.drive.fault(EMCY_GENERIC)))
             self._send(frames)
         except Exception:
             log.exception("firmware-sim: cannot fault the drives")

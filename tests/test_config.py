@@ -528,7 +528,10 @@ def test_short_duration_from_the_command_line_is_blamed_on_set(
     run_dir = tmp_path / "run"
     rc = main(["simulate", "--config", str(path), "--out", str(run_dir), "--no-figures", *args])
     rest = _error_line(rc, capsys, run_dir, "--set", "run.steady_state_from_s")
-    assert rest == "(10 s) must be less than run.duration_s (5 s)"
+    assert rest == (
+        "(10 s) must be less than run.duration_s (5 s): the steady-state figures start there; "
+        "for a short run lower it too, e.g. --set run.steady_state_from_s=0"
+    )
 
 
 def test_missing_arm_parameter_is_blamed_on_who_chose_no_preset(tmp_path: Path) -> None:

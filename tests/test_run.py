@@ -64,7 +64,8 @@ def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
     s = run_cli(tmp_path, "--lockstep", *SHORT)
     timing = s["timing"]
     assert set(timing) == {
-        "lateness_us", "deadline_misses", "feedback_misses", "skipped_cycles", "compute_us",
+        "lateness_us", "deadline_misses", "feedback_misses", "uncertain_syncs", "skipped_cycles",
+        "compute_us",
         "feedback_us", "loop_s",
     }  # fmt: skip
     assert timing["deadline_misses"] == timing["feedback_misses"] == 0
@@ -79,7 +80,8 @@ def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
     assert (s["mode"], s["outcome"]) == ("realtime", "completed")
     timing = s["timing"]
     # Every one of the 400 deadlines is a sample, or a cycle counted as missed or skipped.
-    assert s["cycles"] + timing["feedback_misses"] + timing["skipped_cycles"] == 400
+    lost = timing["feedback_misses"] + timing["uncertain_syncs"] + timing["skipped_cycles"]
+    assert s["cycles"] + lost == 400
     t = read_samples(Path(s["_run_dir"]) / "samples.csv")["t"]
     # SYNC times follow absolute deadlines: no drift over the run.
     assert t[-1] == pytest.approx(399 * 0.0025, abs=5 * 0.0025)
@@ -175,9 +177,10 @@ def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
     assert r.timing.skipped_cycles >= 10
     assert r.timing.deadline_misses >= r.timing.skipped_cycles
     cycles = read_samples(tmp_path / "samples.csv")["cycle"]
-    assert cycles[-1] >= 399 - r.timing.feedback_misses  # the run kept to its schedule
+    lost = r.timing.feedback_misses + r.timing.uncertain_syncs
+    assert cycles[-1] >= 399 - lost  # the run kept to its schedule
     assert np.max(np.diff(cycles)) >= 11  # and the stall is a gap in the log
-    assert len(cycles) == 400 - r.timing.skipped_cycles - r.timing.feedback_misses
+    assert len(cycles) == 400 - r.timing.skipped_cycles - lost
 
 
 def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:

@@ -279,3 +279,99 @@ def test_writes_out_of_range_are_rejected() -> None:
         d.write_controlword(0x1_0000)
     with pytest.raises(ValueError, match="rated torque"):
         SimDrive(0.0001)
+
+
+# --- self-protection: over-torque and SYNC loss ------------------------------------------------
+LIMIT = 3200  # over-torque limit, per mille
+# EMCY 0x8311 excess torque, error register generic; 0x8240 SYNC lost, generic | communication.
+EMCY_OVER_TORQUE_BYTES = bytes.fromhex("1183010000000000")
+EMCY_SYNC_LOST_BYTES = bytes.fromhex("4082110000000000")
+
+
+def protected_in(state: State, quick_stop_option: int = 2) -> SimDrive:
+    """A drive with the over-torque limit, in CST, brought into `state`."""
+    d = SimDrive(RATED_NM, fault_torque_permille=LIMIT)
+    d.write_quick_stop_option(quick_stop_option)
+    assert d.write_mode(10) == []
+    for command in {
+        S.SWITCH_ON_DISABLED: [],
+        S.SWITCHED_ON: [C.SHUTDOWN, C.SWITCH_ON],
+        S.OPERATION_ENABLED: [C.SHUTDOWN, C.SWITCH_ON, C.ENABLE_OPERATION],
+    }[state]:
+        cw(d, command)
+    return d
+
+
+@pytest.mark.parametrize("torque", [LIMIT, -LIMIT, 0])
+def test_torque_up_to_the_limit_is_produced(torque: int) -> None:
+    d = protected_in(S.OPERATION_ENABLED)
+    assert d.write_target_torque(torque) == []
+    assert state_of(d) is S.OPERATION_ENABLED
+    assert d.torque_permille == torque
+
+
+@pytest.mark.parametrize("torque", [LIMIT + 1, -LIMIT - 1, 32767, -32768])
+def test_torque_beyond_the_limit_faults_the_drive(torque: int) -> None:
+    d = protected_in(S.OPERATION_ENABLED)
+    assert d.write_target_torque(torque) == [EMCY_OVER_TORQUE_BYTES]
+    assert state_of(d) is S.FAULT
+    assert (d.statusword, d.torque_permille, d.error_code) == (0x0218, 0, 0x8311)
+    assert d.write_target_torque(torque) == []  # faulted once: no torque, no second EMCY
+
+
+def test_a_large_target_faults_only_when_it_would_be_produced() -> None:
+    d = protected_in(S.SWITCHED_ON)
+    assert d.write_target_torque(5000) == []  # stored, not produced
+    assert state_of(d) is S.SWITCHED_ON
+    assert cw(d, C.ENABLE_OPERATION) == [EMCY_OVER_TORQUE_BYTES]  # enabling would produce it
+    assert state_of(d) is S.FAULT
+    other = SimDrive(RATED_NM, fault_torque_permille=LIMIT)
+    for command in (C.SHUTDOWN, C.SWITCH_ON, C.ENABLE_OPERATION):
+        cw(other, command)
+    other.write_target_torque(5000)  # mode 0: no torque
+    assert other.write_mode(10) == [EMCY_OVER_TORQUE_BYTES]
+
+
+def test_no_limit_no_over_torque_fault() -> None:
+    d = drive_in(S.OPERATION_ENABLED)
+    d.write_mode(10)
+    assert d.fault_torque_permille is None
+    assert d.write_target_torque(32767) == []
+    assert d.torque_permille == 32767
+    with pytest.raises(ValueError, match="over-torque limit"):
+        SimDrive(RATED_NM, fault_torque_permille=0)
+
+
+def test_apply_rpdo_checks_the_pair_not_the_old_target() -> None:
+    d = protected_in(S.SWITCHED_ON)
+    d.write_target_torque(5000)  # stored while not producing
+    # One RPDO that enables with a torque within the limit: the old target never acts.
+    assert d.apply_rpdo(0x000F, 100) == []
+    assert (state_of(d), d.torque_permille) == (S.OPERATION_ENABLED, 100)
+    assert d.apply_rpdo(0x000F, -LIMIT - 1) == [EMCY_OVER_TORQUE_BYTES]
+    assert state_of(d) is S.FAULT
+    # The fault reset edge in an RPDO acknowledges, with its EMCY, like a controlword write.
+    assert d.apply_rpdo(0x0080, 0) == [EMCY_RESET_BYTES]
+    assert state_of(d) is S.SWITCH_ON_DISABLED
+    with pytest.raises(ValueError, match="INTEGER16"):
+        d.apply_rpdo(0x000F, 40_000)
+
+
+@pytest.mark.parametrize(
+    ("option", "state", "emcy"),
+    [
+        (0, S.OPERATION_ENABLED, []),
+        (1, S.FAULT, [EMCY_SYNC_LOST_BYTES]),
+        (2, S.SWITCH_ON_DISABLED, [EMCY_SYNC_LOST_BYTES]),
+        (3, S.QUICK_STOP_ACTIVE, [EMCY_SYNC_LOST_BYTES]),
+    ],
+)
+def test_sync_loss_reacts_per_0x6007(option: int, state: State, emcy: list[bytes]) -> None:
+    d = protected_in(S.OPERATION_ENABLED, quick_stop_option=5)
+    d.write_abort_connection_option(option)
+    d.write_target_torque(300)
+    assert d.sync_lost() == emcy
+    assert state_of(d) is state
+    assert d.error_code == (0x8240 if emcy else 0)
+    if state is not S.OPERATION_ENABLED:
+        assert d.torque_permille == 0

@@ -110,6 +110,32 @@ class Rig:
 RigFactory = Callable[..., Rig]
 
 
+def build_rig(cfg: Config, channel: str) -> Rig:
+    """An arm (clock: cfg.loop.clock) and a canopen master on `channel`, the arm not started."""
+    sim_bus = can.Bus(interface="virtual", channel=channel)
+    bus = can.Bus(interface="virtual", channel=channel)
+    network = canopen.Network(bus)
+    network.NOTIFIER_CYCLE = NOTIFIER_POLL_S
+    rec = Recorder()
+    network.listeners.append(rec)  # type: ignore[arg-type]  # any can.Listener works
+    network.connect()
+    nodes = {}
+    for node_id in cfg.drives.node_ids:
+        node = network.add_node(node_id, str(EDS_PATH))
+        node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT_S
+        nodes[node_id] = node
+    arm = SimulatedArm(cfg, sim_bus, cfg.loop.clock)
+    return Rig(cfg, arm, network, bus, sim_bus, rec, nodes)
+
+
+def start_rig(rig: Rig) -> Rig:
+    """Start the arm and wait for both boot-ups."""
+    rig.arm.start()
+    for node_id in rig.ids:
+        rig.rec.wait_count(c.HEARTBEAT_BASE + node_id, 1)  # the boot-up
+    return rig
+
+
 @pytest.fixture
 def make_rig() -> Iterator[RigFactory]:
     """Build a started arm and a canopen master on a fresh virtual channel; stop both after."""
@@ -117,26 +143,9 @@ def make_rig() -> Iterator[RigFactory]:
 
     def make(clock: str = "lockstep", overrides: tuple[str, ...] = ()) -> Rig:
         cfg = load_config(None, [f"loop.clock={clock}", *overrides])
-        channel = f"vfc-hil-test-{uuid4()}"
-        sim_bus = can.Bus(interface="virtual", channel=channel)
-        bus = can.Bus(interface="virtual", channel=channel)
-        network = canopen.Network(bus)
-        network.NOTIFIER_CYCLE = NOTIFIER_POLL_S
-        rec = Recorder()
-        network.listeners.append(rec)  # type: ignore[arg-type]  # any can.Listener works
-        network.connect()
-        nodes = {}
-        for node_id in cfg.drives.node_ids:
-            node = network.add_node(node_id, str(EDS_PATH))
-            node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT_S
-            nodes[node_id] = node
-        arm = SimulatedArm(cfg, sim_bus, clock)  # type: ignore[arg-type]
-        rig = Rig(cfg, arm, network, bus, sim_bus, rec, nodes)
+        rig = build_rig(cfg, f"vfc-hil-test-{uuid4()}")
         made.append(rig)
-        arm.start()
-        for node_id in cfg.drives.node_ids:
-            rec.wait_count(c.HEARTBEAT_BASE + node_id, 1)  # the boot-up
-        return rig
+        return start_rig(rig)
 
     yield make
     for rig in made:

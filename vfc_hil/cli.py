@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import signal
@@ -21,6 +22,7 @@ import numpy as np
 
 from . import __version__
 from .config import CONTROLLER_KINDS, Config, ConfigError, load_config
+from .rundir import RunDirError
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -144,6 +146,18 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--no-telemetry", action="store_true", help="publish nothing over Zenoh (zenoh.enabled)"
     )
+    from .injection import FAULT_NAMES, SYNTAX
+
+    run.add_argument(
+        "--inject",
+        metavar=SYNTAX,
+        action="append",
+        default=[],
+        help=f"inject a fault into the embedded simulated arm from SECONDS of its own time on, "
+        f"into drive NODE (default: every drive), after those of simulator.inject; repeatable. "
+        f"FAULT is one of {FAULT_NAMES}; e.g. --inject drive-fault:2@1.5 (a firmware-sim "
+        f"process takes --inject itself)",
+    )
     _add_zenoh_args(run)
 
     for name, help_, desc in (
@@ -197,6 +211,20 @@ def _run_overrides(args: argparse.Namespace) -> list[str]:
     if args.duration is not None:
         extra.append(f"run.duration_s={args.duration!r}")
     return extra
+
+
+def _inject(args: argparse.Namespace, cfg: Config) -> Config:
+    """`run --inject`: faults for the embedded simulated arm, after those of the config."""
+    if not args.inject:
+        return cfg
+    if not cfg.simulator.embedded:
+        raise UsageError(
+            "--inject needs the embedded simulated arm (simulator.embedded: true); "
+            "for a firmware-sim process, give it --inject instead"
+        )
+    from .config import with_injection
+
+    return with_injection(cfg, args.inject)
 
 
 def _finish(
@@ -261,6 +289,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
         result = simulate(cfg, log, progress if show_progress else None, cycles_per_progress)
     wall = time.perf_counter() - started
+    period = cfg.loop.period_s
     if show_progress:
         print("\r", end="", file=sys.stderr)
     return _finish(
@@ -271,7 +300,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         mode="offline",
         outcome=result.outcome,
         stop_reason=result.stop_reason,
-        extra={"wall_s": wall},
+        extra={
+            "stop_cycle": result.stop_cycle,
+            "stop_t_s": None if result.stop_cycle is None else result.stop_cycle * period,
+            "wall_s": wall,
+        },
     )
 
 
@@ -293,9 +326,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         extra.append("loop.clock=lockstep")
     if args.no_telemetry:
         extra.append("zenoh.enabled=false")
-    cfg = _load(args, extra)
+    cfg = _inject(args, _load(args, extra))
     check_can_config(cfg, cfg.source)
     lockstep = cfg.loop.clock == "lockstep"
+    # A run that cannot start leaves nothing behind, not even the base directory it made.
+    made_base = Path(cfg.run.out_dir) if args.out is None else args.out.parent
+    made_base = None if made_base.exists() else made_base
     run_dir = create_run_dir(cfg, args.out, cfg.controller.kind)
     live = sys.stderr.isatty() and not lockstep
     started = time.perf_counter()
@@ -304,7 +340,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         with SampleLog(run_dir / SAMPLES_FILE, chunk_rows=cfg.run.log_chunk_rows) as log:
             outcome = run_over_can(cfg, log, lockstep, args.can_log, status_line if live else None)
     except (BusError, TelemetryUnavailable) as exc:
-        _discard_run_dir(run_dir)
+        _discard_run_dir(run_dir, made_base)
         raise UsageError(str(exc)) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -323,10 +359,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         outcome=r.outcome,
         stop_reason=r.stop_reason,
         extra={
+            "stop_cycle": r.stop_cycle,
+            "stop_t_s": r.stop_t,
+            "frames": dataclasses.asdict(r.frames),
             "wall_s": wall,
             "timing": timing_summary(r.timing),
+            # The last statusword each drive sent; `answered_stop` false: it fell silent before
+            # the stop, and its state now is unknown to the service.
             "drives": {
-                str(node): {"statusword": sw, "state": _state_name(sw)}
+                str(node): {
+                    "statusword": sw,
+                    "state": _state_name(sw),
+                    "answered_stop": node in r.heard_after_stop,
+                }
                 for node, sw in r.statuswords.items()
             },
             "warnings": outcome.warnings,
@@ -342,8 +387,9 @@ def _raise_terminated(signum: int, frame: object) -> None:
     raise Terminated()
 
 
-def _discard_run_dir(run_dir: Path) -> None:
-    """Undo a run directory that never ran: it holds only what create_run_dir and the log wrote."""
+def _discard_run_dir(run_dir: Path, made_base: Path | None) -> None:
+    """Undo a run directory that never ran: it holds only what create_run_dir and the log wrote;
+    `made_base` is the directory above it that create_run_dir made, if it made one."""
     from .rundir import CONFIG_FILENAME
     from .samplelog import FILENAME as SAMPLES_FILE
 
@@ -351,6 +397,8 @@ def _discard_run_dir(run_dir: Path) -> None:
         (run_dir / name).unlink(missing_ok=True)
     with contextlib.suppress(OSError):
         run_dir.rmdir()
+        if made_base is not None:
+            made_base.rmdir()
 
 
 def _state_name(statusword: int) -> str | None:
@@ -426,7 +474,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)
-    except (ConfigError, UsageError) as exc:
+    except (ConfigError, UsageError, RunDirError) as exc:
         print(f"vfc-hil: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

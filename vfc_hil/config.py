@@ -19,7 +19,10 @@ from typing import Any, Literal, NewType, Union, get_args, get_origin, get_type_
 import yaml
 
 from .arm import PRESETS, ArmParams
+from .injection import SYNTAX as FAULT_SYNTAX
+from .injection import FaultSpec, parse_fault
 from .model import Mat2
+from .protocols.cia402 import INT16_MAX
 
 Pair = tuple[float, float]
 IntPair = tuple[int, int]
@@ -150,7 +153,9 @@ class LoopConfig:
     feedback_timeout_s: float = field(metadata=checks(_positive))
     lockstep_timeout_s: float = field(metadata=checks(_positive))
     max_missed_cycles: int = field(metadata=checks(_non_negative))
+    max_malformed_cycles: int = field(metadata=checks(_non_negative))
     spin_s: float = field(metadata=checks(_non_negative))
+    sync_send_tolerance_s: float = field(metadata=checks(_positive))
     realtime_priority: int = field(metadata=checks(_priority))
     cpu_affinity: tuple[int, ...] = field(metadata=checks(_non_negative_all))
     gc: Literal["default", "freeze", "disable"]
@@ -176,9 +181,23 @@ class MasterConfig:
     quick_stop_option: int = field(metadata=checks(_quick_stop_option))
 
 
+def _int32(v: int) -> str | None:
+    return None if -(2**31) <= v < 2**31 else "must fit an INTEGER32 (encoder increments)"
+
+
+def _permille_limits(v: IntPair) -> str | None:
+    ok = all(0 < x <= INT16_MAX for x in v)
+    return None if ok else f"must be 1..{INT16_MAX} (per mille of the rated torque, INTEGER16)"
+
+
 @dataclass(frozen=True)
 class SimulatorConfig:
     embedded: bool
+    inject: tuple[FaultSpec, ...]  # written as FAULT[:NODE]@SECONDS strings
+    tpdo_delay_s: float = field(metadata=checks(_positive))
+    encoder_glitch_counts: int = field(metadata=checks(_int32))
+    sync_timeout_ms: int = field(metadata=checks(_positive))
+    fault_torque_permille: IntPair = field(metadata=checks(_permille_limits))
 
 
 def _loopback_endpoints(v: tuple[str, ...]) -> str | None:
@@ -212,9 +231,25 @@ class PlantSection:
     actuation_delay_cycles: Literal[0, 1]
 
 
+def _ranges(v: tuple[Pair, Pair]) -> str | None:
+    for low, high in v:
+        if not low < high:
+            return f"each range is [min, max] with min < max, got [{low:g}, {high:g}]"
+    return None
+
+
+def _below_one(v: float) -> str | None:
+    return None if 0.0 <= v < 1.0 else "must be in [0, 1)"
+
+
 @dataclass(frozen=True)
 class LimitsConfig:
     torque_nm: Pair = field(metadata=checks(_positive))
+    saturated_s: float = field(metadata=checks(_non_negative))
+    joint_deg: tuple[Pair, Pair] = field(metadata=checks(_ranges))
+    joint_speed_rad_s: Pair = field(metadata=checks(_positive))
+    workspace_m: tuple[Pair, Pair] = field(metadata=checks(_ranges))
+    min_abs_sin_q2: float = field(metadata=checks(_below_one))
 
 
 @dataclass(frozen=True)
@@ -262,6 +297,7 @@ class Config:
         for gains in (data["controller"]["inverse_dynamics"], data["controller"]["two_loop"]):
             for key, (a, b, c, d) in gains.items():
                 gains[key] = [[a, b], [c, d]]
+        data["simulator"]["inject"] = [str(spec) for spec in self.simulator.inject]
         return {"arm": {"name": arm["name"], "preset": None, **arm["params"]}, **data}
 
 
@@ -375,15 +411,59 @@ def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
         else:
             parsed[f.name] = _convert(hints[f.name], section, f.name, where, ())
     cfg = Config(**parsed)
+    blame = where("simulator.inject")  # or the node ids, if only they were changed
+    blame = blame if blame != source else where("drives.node_ids")
+    _check_fault_nodes(cfg, blame, "simulator.inject")
+    for timeout, period in (
+        ("drives.heartbeat_timeout_ms", "drives.heartbeat_period_ms"),
+        ("master.drive_consumer_timeout_ms", "master.heartbeat_period_ms"),
+    ):
+        section, key = timeout.split(".")
+        t_ms = getattr(getattr(cfg, section), key)
+        p_ms = getattr(getattr(cfg, section), period.split(".")[1])
+        if t_ms <= p_ms:
+            raise ConfigError(
+                where(timeout) if where(timeout) != source else where(period),
+                timeout,
+                f"({t_ms} ms) must be longer than {period} ({p_ms} ms)",
+            )
     if cfg.run.steady_state_from_s >= cfg.run.duration_s:
         path = "run.steady_state_from_s"
         raise ConfigError(
             where(path) if where(path) != source else where("run.duration_s"),
             path,
             f"({cfg.run.steady_state_from_s:g} s) must be less than run.duration_s "
-            f"({cfg.run.duration_s:g} s)",
+            f"({cfg.run.duration_s:g} s): the steady-state figures start there; for a short run "
+            f"lower it too, e.g. --set run.steady_state_from_s=0",
         )
     return cfg
+
+
+def _check_fault_nodes(cfg: Config, source: str, path: str) -> None:
+    """An injected fault that names a node names one of this arm's drives."""
+    ids = cfg.drives.node_ids
+    for spec in cfg.simulator.inject:
+        if spec.node is not None and spec.node not in ids:
+            raise ConfigError(
+                source,
+                path,
+                f"node {spec.node} of '{spec}' is not a drive "
+                f"(drives.node_ids: {ids[0]}, {ids[1]})",
+            )
+
+
+def with_injection(cfg: Config, specs: Iterable[str], source: str = "--inject") -> Config:
+    """`cfg` with the fault specs `specs` (e.g. from --inject) after those of simulator.inject."""
+    added: list[FaultSpec] = []
+    for text in specs:
+        try:
+            added.append(parse_fault(text))
+        except ValueError as exc:
+            raise ConfigError(source, "", str(exc)) from None
+    simulator = dataclasses.replace(cfg.simulator, inject=(*cfg.simulator.inject, *added))
+    new = dataclasses.replace(cfg, simulator=simulator)
+    _check_fault_nodes(new, source, "")
+    return new
 
 
 def _build_arm(section: Any, where: Callable[[str], str]) -> ArmSection:
@@ -466,6 +546,13 @@ def _convert_leaf(tp: Any, value: Any, fail: Callable[[str], ConfigError]) -> An
     origin = get_origin(tp)
     if tp is GainMatrix:
         return _gain_matrix(value, fail)
+    if tp is FaultSpec:
+        if not isinstance(value, str):
+            raise fail(f"each fault is a string {FAULT_SYNTAX}, got {value!r}")
+        try:
+            return parse_fault(value)
+        except ValueError as exc:
+            raise fail(str(exc)) from None
     if origin is Literal:
         choices = get_args(tp)
         if not any(value == c and type(value) is type(c) for c in choices):

@@ -36,7 +36,11 @@ loop:
   lockstep_timeout_s: 1.0    # lockstep: the same bound, generous (a stalled process, not a late frame)
   max_missed_cycles: 4       # consecutive cycles without every TPDO in time that are tolerated
                              # (counted; the drives hold their last torque); one more stops the run
+  max_malformed_cycles: 4    # consecutive cycles with a malformed frame from a drive that are
+                             # tolerated (counted and ignored); one more stops the run
   spin_s: 0.0003             # sleep until this long before each deadline, then spin on the clock
+  sync_send_tolerance_s: 0.0002  # realtime: a SYNC whose send takes longer (the loop was
+                             # preempted) has no well-known time: that cycle gives no sample
   realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
   cpu_affinity: []           # CPUs to pin the service to, e.g. [1]; [] leaves it free
   gc: freeze                 # default | freeze (collect and freeze the heap before the loop, and
@@ -65,6 +69,27 @@ master:                      # the service as a CANopen node
 simulator:
   embedded: true             # run the simulated arm in this process on the same (virtual) bus;
                              # false: real drives, or `firmware-sim --config FILE` in its own process
+  # Injected faults, to test the service's reactions; `--inject SPEC` of firmware-sim and of
+  # `vfc-hil run` (embedded arm) appends to this list. SPEC is FAULT[:NODE]@SECONDS: from SECONDS
+  # of the arm's own time on (the sum of its steps since the first SYNC of the cyclic phase:
+  # k * loop.period_s at the k-th SYNC in lockstep, k = 0 the first), on drive NODE (left out:
+  # every drive). The TPDO answering the SYNC at which a fault begins already shows it. FAULT:
+  #   silent-drive    sends nothing more (no TPDO, heartbeat, EMCY, SDO answer), still hears the bus
+  #   dropped-tpdo    its TPDOs are not sent; its heartbeats still are
+  #   delayed-tpdo    its TPDOs leave tpdo_delay_s after their SYNC
+  #   encoder-glitch  its reported position jumps by encoder_glitch_counts, and stays offset
+  #   drive-fault     it faults once: EMCY 0x5000 (device hardware), statusword FAULT
+  #   lost-sync       it stops hearing SYNC: no TPDO, RPDOs not applied; then its SYNC watchdog
+  inject: []                 # e.g. ["drive-fault:2@1.5", "lost-sync@3"]
+  tpdo_delay_s: 0.005        # delayed-tpdo: how long after its SYNC a TPDO leaves, s
+  encoder_glitch_counts: 100000   # encoder-glitch: the jump of the position, encoder increments
+  # Each simulated drive's own protection, with or without injected faults:
+  sync_timeout_ms: 100       # SYNC watchdog: no SYNC this long while producing torque (armed by
+                             # the first SYNC of a cyclic phase) -> react as on the master's
+                             # heartbeat loss (0x6007, master.abort_connection_option), EMCY 0x8240
+  fault_torque_permille: [3200, 3200]  # a target torque beyond this, per mille of the rated torque,
+                             # faults the drive (EMCY 0x8311); above the service's saturation
+                             # (limits.torque_nm over drives.rated_torque_nm: 3000 per mille)
 
 plant:
   coulomb_friction: true     # the real arm has it; the controller does not compensate it
@@ -73,8 +98,14 @@ plant:
   substeps: 4                # RK4 steps per control period
   actuation_delay_cycles: 1  # 1: a torque takes effect at the next sample, as a CiA 402 drive does
 
-limits:
+limits:                      # every sample is checked before its torque leaves; a breach stops the run
   torque_nm: [150, 15]       # saturation of the commanded torque, per joint
+  saturated_s: 0.5           # a torque held at that saturation this long (consecutive) stops the run
+  joint_deg: [[-170, 170], [-170, 170]]   # [min, max] of q1 and q2 (mechanical stops of your arm)
+  joint_speed_rad_s: [6.28, 6.28]         # |qd| per joint (Euler estimate): one turn a second
+  workspace_m: [[0.0, 0.75], [-0.1, 0.65]] # [min, max] of the tip's x1 and x2: 0.1 m around the
+                             # paper's circle (x1 0.12..0.64 m, x2 0.00..0.52 m); set your bench's
+  min_abs_sin_q2: 0.1        # near the singularity (det J = l1 l2 sin q2): |q2| under ~5.7 deg stops
 
 run:
   duration_s: 20

@@ -2,8 +2,18 @@
 
 Each cycle: wait for the cycle's deadline (real time: sleep until shortly before it, then spin;
 lockstep: none), send SYNC, collect every drive's TPDO within the feedback deadline, step the
-controller on the encoder counts, send each drive its RPDO. The loop alone reads the bus while
-it runs, so every frame (TPDO, EMCY, heartbeat) is seen in order by one thread.
+controller on the encoder counts, check the step against the safety limits, send each drive its
+RPDO. The loop alone reads the bus while it runs, so every frame (TPDO, EMCY, heartbeat) is seen
+in order by one thread. Every way out of the cycles ends in `shut_down`: zero torque and quick
+stop at once, then disable voltage.
+
+Faults and what they become: missing TPDOs are tolerated for `max_missed_cycles` consecutive
+cycles (counted, the drives hold their last torque), then stop the run; a malformed frame from a
+drive is counted and ignored (a malformed TPDO counts as a missing one), and stops the run when
+malformed frames keep coming for more than `max_malformed_cycles` consecutive cycles; a frame
+from any other node is counted and ignored. An EMCY, a drive heartbeat silent for longer than
+its timeout or reporting another NMT state, a statusword outside OPERATION ENABLED, a breach of
+the safety limits, a remote stop, SIGINT and SIGTERM stop the run at once.
 """
 
 from __future__ import annotations
@@ -22,6 +32,7 @@ from .drive_master import DriveInfo
 from .fields import VelocityField
 from .frames import frame
 from .protocols import cia402 as p
+from .safety import SafetyMonitor
 from .samplelog import SampleLog
 
 
@@ -34,6 +45,10 @@ class Telemetry(Protocol):
     def offer(self, row: tuple[float | int, ...]) -> None: ...
 
     def update_status(self, **fields: Any) -> None: ...
+
+    def event(
+        self, kind: str, message: str, t: float | None = None, cycle: int | None = None
+    ) -> None: ...
 
 
 Clock = Callable[[], float]
@@ -66,8 +81,18 @@ class Timing:
     feedback: list[float] = field(default_factory=list)  # SYNC out to the last TPDO in
     deadline_misses: int = 0  # cycles without feedback in time, or whose RPDOs left late
     feedback_misses: int = 0  # cycles skipped for want of a TPDO within the deadline
+    uncertain_syncs: int = 0  # cycles whose SYNC took too long to send: no sample taken
     skipped_cycles: int = 0  # deadlines skipped after the loop itself overran whole periods
     loop_s: float = 0.0  # wall-clock time of the cyclic phase, first SYNC to last RPDO
+
+
+@dataclass
+class FrameCounts:
+    """Frames the loop did not act on; summarised into summary.json's `frames`."""
+
+    malformed: int = 0  # from a drive's COB-ID, but of the wrong length or content: ignored
+    unexpected: int = 0  # from any other COB-ID (another node on the bus): ignored
+    error_frames: int = 0  # CAN error frames the interface delivered
 
 
 @dataclass
@@ -78,6 +103,10 @@ class LoopResult:
     timing: Timing
     statuswords: dict[int, int]
     stopped_at: float | None = None  # the loop's clock when it decided to stop
+    stop_cycle: int | None = None  # the cycle in which the stop was decided
+    stop_t: float | None = None  # that cycle's time in the log's time base (s from the start)
+    frames: FrameCounts = field(default_factory=FrameCounts)
+    heard_after_stop: frozenset[int] = frozenset()  # drives that answered the stop's SYNCs
 
 
 @dataclass(frozen=True)
@@ -92,6 +121,9 @@ class LoopSettings:
     status_interval_s: float
     shutdown_cycles: int
     max_missed_cycles: int
+    heartbeat_timeout_s: float  # a drive's heartbeat silent this long stops the run
+    max_malformed_cycles: int
+    sync_send_tolerance_s: float = math.inf  # real time: see `_cycles`
 
 
 class CyclicLoop:
@@ -108,6 +140,7 @@ class CyclicLoop:
         clock: Clock = time.perf_counter,
         status: StatusFn | None = None,
         telemetry: Telemetry | None = None,
+        safety: SafetyMonitor | None = None,
     ) -> None:
         self.bus = bus
         self.s = settings
@@ -118,11 +151,17 @@ class CyclicLoop:
         self.clock = clock
         self.status = status
         self.telemetry = telemetry
+        self.safety = safety
         self.timing = Timing()
+        self.frames = FrameCounts()
         self.statuswords: dict[int, int] = {d.node_id: 0 for d in drives}
         self._unwrap = [p.PositionUnwrapper() for _ in drives]
         self._tpdo_index = {p.TPDO1_BASE + d.node_id: i for i, d in enumerate(drives)}
         self._emcy_node = {p.EMCY_BASE + d.node_id: d.node_id for d in drives}
+        self._heartbeat_node = {p.HEARTBEAT_BASE + d.node_id: d.node_id for d in drives}
+        self._heartbeat_seen: dict[int, float] = {}  # node id -> the loop's clock at its last one
+        self._malformed_seen = False  # a malformed frame arrived in this cycle
+        self.heard_after_stop: set[int] = set()  # drives whose TPDO came during shut_down
         self._sync = frame(p.SYNC_ID)
         self._heartbeat = frame(
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
@@ -140,6 +179,15 @@ class CyclicLoop:
 
     def _collect(self, cycle: int, until: float) -> list[tuple[int, int, int]]:
         """Every drive's TPDO of this cycle (statusword, position, torque), or LoopStop."""
+        got = self._collect_some(until)
+        if None in got:
+            absent = [d.node_id for d, g in zip(self.drives, got, strict=True) if g is None]
+            names = ", ".join(str(n) for n in absent)
+            raise FeedbackMissing(f"no TPDO from drive {names} at cycle {cycle}")
+        return got  # type: ignore[return-value]
+
+    def _collect_some(self, until: float) -> list[tuple[int, int, int] | None]:
+        """The TPDOs that arrive by `until`, None for each drive whose did not."""
         got: list[tuple[int, int, int] | None] = [None] * len(self.drives)
         missing = len(self.drives)
         recv = self.bus.recv
@@ -149,23 +197,23 @@ class CyclicLoop:
             msg = recv(left if left > 0.0 else 0.0)
             if msg is None:
                 if clock() >= until:
-                    absent = [d.node_id for d, g in zip(self.drives, got, strict=True) if g is None]
-                    names = ", ".join(str(n) for n in absent)
-                    raise FeedbackMissing(f"no TPDO from drive {names} at cycle {cycle}")
+                    return got
                 continue
             cob = msg.arbitration_id
             i = self._tpdo_index.get(cob)
             if i is not None:
                 try:
                     frame = p.decode_tpdo(msg.data)
-                except ValueError as exc:
-                    raise LoopStop(f"drive {self.drives[i].node_id}: bad TPDO: {exc}") from None
+                except ValueError:
+                    self.frames.malformed += 1  # as if it had not come
+                    self._malformed_seen = True
+                    continue
                 if got[i] is None:
                     missing -= 1
                 got[i] = frame
             else:
                 self._other_frame(cob, msg)
-        return got  # type: ignore[return-value]
+        return got
 
     def _drain(self) -> None:
         """Take what arrived since the last cycle: late TPDOs of a missed cycle are stale and
@@ -177,17 +225,46 @@ class CyclicLoop:
                 self._other_frame(cob, msg)
 
     def _other_frame(self, cob: int, msg: can.Message) -> None:
-        """A frame other than a TPDO: an EMCY stops the run; anything else is ignored here."""
-        node = self._emcy_node.get(cob)
+        """A frame other than a TPDO: an EMCY stops the run, a heartbeat is noted (or stops the
+        run if the drive left OPERATIONAL); anything else is counted and ignored."""
+        node = self._heartbeat_node.get(cob)
         if node is not None:
             try:
-                emcy = p.Emergency.decode(msg.data)
+                state = p.decode_heartbeat(msg.data)
             except ValueError:
-                raise LoopStop(f"drive {node}: malformed EMCY {msg.data.hex()}") from None
-            if not emcy.is_reset:
+                self.frames.malformed += 1
+                self._malformed_seen = True
+                return
+            if state is not p.NmtState.OPERATIONAL:
+                raise LoopStop(f"drive {node}: its heartbeat reports NMT {state.name}")
+            self._heartbeat_seen[node] = self.clock()
+            return
+        node = self._emcy_node.get(cob)
+        if node is None:
+            if msg.is_error_frame:
+                self.frames.error_frames += 1
+            else:
+                self.frames.unexpected += 1
+            return
+        try:
+            emcy = p.Emergency.decode(msg.data)
+        except ValueError:
+            self.frames.malformed += 1
+            self._malformed_seen = True
+            return
+        if not emcy.is_reset:
+            raise LoopStop(
+                f"drive {node}: EMCY 0x{emcy.error_code:04X} "
+                f"(error register 0x{emcy.error_register:02X})"
+            )
+
+    def _check_heartbeats(self, now: float) -> None:
+        timeout = self.s.heartbeat_timeout_s
+        for node, seen in self._heartbeat_seen.items():
+            if now - seen > timeout:
                 raise LoopStop(
-                    f"drive {node}: EMCY 0x{emcy.error_code:04X} "
-                    f"(error register 0x{emcy.error_register:02X})"
+                    f"drive {node}: heartbeat lost (none for {(now - seen) * 1e3:.0f} ms, "
+                    f"timeout {timeout * 1e3:.0f} ms)"
                 )
 
     def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
@@ -215,8 +292,11 @@ class CyclicLoop:
         next_heartbeat = 0.0
         next_status = 0.0
         missed = 0  # consecutive cycles without complete feedback from the drives
+        malformed = 0  # consecutive cycles in which a drive sent a malformed frame
         gap = 1  # periods since the last sample the controller saw (lockstep)
         last_sample_sync: float | None = None  # real time: when that sample's SYNC left
+        safety = self.safety
+        self._heartbeat_seen = {d.node_id: t0 for d in self.drives}  # heard during start-up
         cycle = -1
         try:
             tel = self.telemetry
@@ -224,6 +304,17 @@ class CyclicLoop:
                 cycle += 1
                 deadline = t0 + cycle * period
                 self._drain()
+                self._check_heartbeats(clock())
+                if self._malformed_seen:
+                    self._malformed_seen = False
+                    malformed += 1
+                    if malformed > s.max_malformed_cycles:
+                        raise LoopStop(
+                            f"malformed frames from the drives in {malformed} consecutive cycles "
+                            f"({self.frames.malformed} in all)"
+                        )
+                else:
+                    malformed = 0
                 if tel is not None and tel.stop_requested.is_set():
                     raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
                 if not s.lockstep:
@@ -241,6 +332,11 @@ class CyclicLoop:
                     self._wait_until(deadline)
                 t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
                 self.bus.send(self._sync)
+                # The drives latch their encoders when the SYNC reaches the bus, somewhere in
+                # this send. If it took long (the thread was preempted), that instant is not
+                # known well enough for the Euler velocity over the SYNC interval: the sample
+                # is dropped like a missing one, and the next one spans the gap.
+                uncertain = not s.lockstep and clock() - t_sync > s.sync_send_tolerance_s
                 if s.lockstep:
                     deadline = t_sync
                 lateness = t_sync - deadline
@@ -258,6 +354,8 @@ class CyclicLoop:
                     timing.lateness.append(lateness)
                     if missed > s.max_missed_cycles:
                         raise LoopStop(f"{miss} ({missed} consecutive cycles)") from None
+                    if missed == 1 and tel is not None:
+                        tel.event("fault", f"tolerated: {miss}", cycle=cycle)
                     continue
                 t_in = clock()
                 counts = []
@@ -270,6 +368,18 @@ class CyclicLoop:
                             f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
                         )
                     counts.append(self._unwrap[i](pos))
+                if uncertain:
+                    # Like a missing TPDO, without the lateness: the drives hold their torque.
+                    missed += 1
+                    gap += 1
+                    timing.uncertain_syncs += 1
+                    timing.lateness.append(lateness)
+                    if missed > s.max_missed_cycles:
+                        raise LoopStop(
+                            f"SYNC of cycle {cycle} took too long to send, no sample "
+                            f"({missed} consecutive cycles)"
+                        )
+                    continue
                 if s.lockstep or last_sample_sync is None:
                     periods: float = gap
                 else:
@@ -279,8 +389,15 @@ class CyclicLoop:
                 missed = 0
                 gap = 1
                 tau = step.tau
-                if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
-                    raise LoopStop(f"non-finite torque {tau} at cycle {cycle}")
+                breach = safety.check(step) if safety is not None else None
+                if breach is not None or not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+                    # Logged with the torque that now goes out: none.
+                    stopped = step._replace(tau=(0.0, 0.0))
+                    t = cycle * period if s.lockstep else t_sync - t0
+                    x = stopped.x
+                    speed = math.hypot(step.xd[0], step.xd[1])
+                    self.log.append(t, cycle, stopped, field_error(x[0], x[1]), speed)
+                    raise LoopStop(f"{breach or f'non-finite torque {tau}'} at cycle {cycle}")
                 permille = [p.torque_to_permille(tau[i], rated[i]) for i in range(len(rated))]
                 self._send_rpdos(ENABLE, permille)
                 t_out = clock()
@@ -313,28 +430,35 @@ class CyclicLoop:
                             tau=list(sent.tau), deadline_misses=timing.deadline_misses,
                         )  # fmt: skip
         except LoopStop as stop:
-            stopped_at = clock()
-            self.shut_down()
-            return LoopResult(
-                "stopped", str(stop), cycle, timing, dict(self.statuswords), stopped_at
-            )
+            return self._stopped("stopped", str(stop), cycle, t0)
         except ArithmeticError as exc:  # a singular Jacobian, the field's centre
-            self.shut_down()
-            return LoopResult(
-                "stopped", f"{exc} at cycle {cycle}", cycle, timing, dict(self.statuswords)
-            )
+            return self._stopped("stopped", f"{exc} at cycle {cycle}", cycle, t0)
         except KeyboardInterrupt as why:
-            self.shut_down()
             reason = "terminated (SIGTERM)" if isinstance(why, Terminated) else "interrupted"
-            return LoopResult("interrupted", reason, cycle, timing, dict(self.statuswords))
+            return self._stopped("interrupted", reason, cycle, t0)
         self.shut_down()
-        return LoopResult("completed", None, s.cycles, timing, dict(self.statuswords))
+        return LoopResult(
+            "completed", None, s.cycles, timing, dict(self.statuswords), frames=self.frames,
+            heard_after_stop=frozenset(self.heard_after_stop),
+        )  # fmt: skip
+
+    def _stopped(self, outcome: str, reason: str, cycle: int, t0: float) -> LoopResult:
+        """Stop the drives first; then describe when the stop was decided."""
+        stopped_at = self.clock()
+        self.shut_down()
+        cycle = max(cycle, 0)
+        t = cycle * self.s.period_s if self.s.lockstep else stopped_at - t0
+        return LoopResult(
+            outcome, reason, cycle, self.timing, dict(self.statuswords), stopped_at, cycle, t,
+            self.frames, frozenset(self.heard_after_stop),
+        )  # fmt: skip
 
     def shut_down(self) -> None:
         """Zero torque and quick stop at once, then disable voltage: cycle by cycle, bounded.
 
         A synchronous RPDO acts at the next SYNC, so the stop is carried by a few more cycles;
-        they are not logged. A drive that does not answer does not hold the stop up.
+        they are not logged. A drive that does not answer does not hold the stop up; the drives
+        that did are in `heard_after_stop`, whose statuswords are then known to be current.
         """
         zero = [0] * len(self.drives)
         period = self.s.period_s
@@ -343,13 +467,15 @@ class CyclicLoop:
             for _ in range(self.s.shutdown_cycles):
                 self.bus.send(self._sync)
                 try:
-                    frames = self._collect(
-                        -1, self.clock() + max(period, self.s.feedback_timeout_s)
-                    )
-                except LoopStop:
+                    got = self._collect_some(self.clock() + max(period, self.s.feedback_timeout_s))
+                except LoopStop:  # an EMCY or a heartbeat while stopping: go on stopping
                     break
-                for d, (sw, _, _) in zip(self.drives, frames, strict=True):
-                    self.statuswords[d.node_id] = sw
+                for d, tpdo in zip(self.drives, got, strict=True):
+                    if tpdo is not None:
+                        self.statuswords[d.node_id] = tpdo[0]
+                        self.heard_after_stop.add(d.node_id)
+                if None in got:
+                    break
                 states = {p.decode_state(sw) for sw in self.statuswords.values()}
                 if controlword == QUICK_STOP and p.State.OPERATION_ENABLED not in states:
                     break

@@ -18,6 +18,7 @@ from firmware_sim.plant import plant_from_config
 from .build import build_controller, build_field
 from .config import Config
 from .protocols.cia402 import permille_to_torque, torque_to_permille
+from .safety import SafetyLimits, SafetyMonitor
 from .samplelog import SampleLog
 
 ProgressFn = Callable[[int, int], None]
@@ -28,6 +29,7 @@ class LoopOutcome:
     outcome: str  # "completed" | "stopped" | "interrupted"
     stop_reason: str | None
     cycles: int
+    stop_cycle: int | None = None  # the cycle whose sample stopped the run
 
 
 def simulate(
@@ -36,10 +38,12 @@ def simulate(
     progress: ProgressFn | None = None,
     progress_every: int = 0,
 ) -> LoopOutcome:
-    """Run `cfg.cycles` cycles, appending every sample to `log`; stop safely on a math fault."""
+    """Run `cfg.cycles` cycles, appending every sample to `log`; stop safely on a limit or a
+    math fault, logging the sample that stopped it with the zero torque that was then applied."""
     field = build_field(cfg)
     controller = build_controller(cfg, field)
     plant = plant_from_config(cfg)
+    safety = SafetyMonitor(SafetyLimits.from_config(cfg))
     period = cfg.loop.period_s
     rated = cfg.drives.rated_torque_nm
     total = cfg.cycles
@@ -47,10 +51,15 @@ def simulate(
     try:
         for k in range(total):
             step = controller.step(plant.encoder_counts())
-            tau = step.tau
-            if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+            breach = safety.check(step)
+            if breach is not None:
                 plant.command((0.0, 0.0))
-                return LoopOutcome("stopped", f"non-finite torque {tau} at cycle {k}", k)
+                step = step._replace(tau=(0.0, 0.0))
+                x = step.x
+                e_c = field.contour_error(x[0], x[1])
+                log.append(k * period, k, step, e_c, math.hypot(*step.xd))
+                return LoopOutcome("stopped", f"{breach} at cycle {k}", k, k)
+            tau = step.tau
             # What a CiA 402 drive receives: per mille of its rated torque.
             tau = (
                 permille_to_torque(torque_to_permille(tau[0], rated[0]), rated[0]),
@@ -65,7 +74,7 @@ def simulate(
                 progress(k + 1, total)
     except ArithmeticError as exc:  # a singular Jacobian, the field's centre, an overflow
         plant.command((0.0, 0.0))
-        return LoopOutcome("stopped", f"{exc} at cycle {k}", k)
+        return LoopOutcome("stopped", f"{exc} at cycle {k}", k, k)
     except KeyboardInterrupt:
         return LoopOutcome("interrupted", "interrupted", k)
     return LoopOutcome("completed", None, total)

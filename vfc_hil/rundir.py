@@ -12,6 +12,10 @@ from .config import Config
 CONFIG_FILENAME = "config.yaml"
 
 
+class RunDirError(Exception):
+    """The run directory cannot be made or written; one line for the user."""
+
+
 def create_run_dir(cfg: Config, out: Path | None, label: str) -> Path:
     """`out` if given (created if missing), else a new timestamped directory under run.out_dir.
 
@@ -25,8 +29,11 @@ def create_run_dir(cfg: Config, out: Path | None, label: str) -> Path:
         while out.exists():
             n += 1
             out = base / f"{stem}-{n}"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / CONFIG_FILENAME).write_text(
-        yaml.safe_dump(cfg.to_dict(), sort_keys=False), encoding="utf-8"
-    )
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / CONFIG_FILENAME).write_text(
+            yaml.safe_dump(cfg.to_dict(), sort_keys=False), encoding="utf-8"
+        )
+    except OSError as exc:
+        raise RunDirError(f"cannot write the run directory {out}: {exc.strerror or exc}") from None
     return out

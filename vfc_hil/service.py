@@ -22,6 +22,7 @@ from .controllers import ControlStep
 from .drive_master import DriveError, DriveMaster
 from .loop import CyclicLoop, LoopResult, LoopSettings, Terminated, Timing
 from .realtime import realtime_settings
+from .safety import SafetyLimits, SafetyMonitor
 from .samplelog import SampleLog
 
 US_PER_S = 1e6
@@ -81,6 +82,17 @@ def check_can_config(cfg: Config, source: str) -> None:
             "plant.actuation_delay_cycles",
             "must be 1 for a run over CAN: a synchronous RPDO acts at the next SYNC",
         )
+    lp = cfg.loop
+    if lp.clock == "realtime" and lp.feedback_timeout_s >= lp.period_s:
+        # A TPDO carries no cycle counter: one later than the next SYNC would pass for that
+        # cycle's. A deadline inside the period lets the loop drain it as stale instead.
+        raise ConfigError(
+            source,
+            "loop.feedback_timeout_s",
+            f"({lp.feedback_timeout_s:g} s) must be shorter than loop.period_s "
+            f"({lp.period_s:g} s), or a late TPDO would pass for the next cycle's; lower it "
+            "with the period",
+        )
     if cfg.simulator.embedded and cfg.bus.get("interface") != "virtual":
         raise ConfigError(
             source,
@@ -104,8 +116,16 @@ def _can_logger(cfg: Config, path: Path | None) -> Iterator[None]:
     if path is None:
         yield
         return
-    bus = open_bus(cfg)
-    writer = can.Logger(path)  # format from the suffix: .log is candump -L
+    try:
+        writer = can.Logger(path)  # format from the suffix: .log is candump -L
+    except (OSError, ValueError) as exc:
+        why = getattr(exc, "strerror", None) or exc
+        raise BusError(f"cannot write the CAN log {path}: {why}") from None
+    try:
+        bus = open_bus(cfg)
+    except BusError:
+        writer.stop()
+        raise
     notifier = can.Notifier(bus, [writer])
     try:
         yield
@@ -185,10 +205,14 @@ def run_over_can(
                 status_interval_s=cfg.loop.status_interval_s,
                 shutdown_cycles=SHUTDOWN_CYCLES,
                 max_missed_cycles=cfg.loop.max_missed_cycles,
+                heartbeat_timeout_s=cfg.drives.heartbeat_timeout_ms / 1000.0,
+                max_malformed_cycles=cfg.loop.max_malformed_cycles,
+                sync_send_tolerance_s=cfg.loop.sync_send_tolerance_s,
             )
             loop = CyclicLoop(
-                bus, settings, controller, field, infos, log, status=status, telemetry=telemetry
-            )
+                bus, settings, controller, field, infos, log, status=status, telemetry=telemetry,
+                safety=SafetyMonitor(SafetyLimits.from_config(cfg)),
+            )  # fmt: skip
             if telemetry is not None:
                 telemetry.event("state", f"running {cfg.controller.kind}", t=0.0, cycle=0)
             with realtime_settings(cfg.loop, warnings):
@@ -200,7 +224,9 @@ def run_over_can(
                 reaction = result.stopped_at - requested
             if telemetry is not None:
                 kind = "state" if result.outcome == "completed" else "stop"
-                telemetry.event(kind, result.stop_reason or "completed", cycle=result.cycles)
+                telemetry.event(
+                    kind, result.stop_reason or "completed", t=result.stop_t, cycle=result.cycles
+                )
                 telemetry.update_status(state=result.outcome)
     finally:
         bus.shutdown()
@@ -227,6 +253,7 @@ def timing_summary(timing: Timing) -> dict[str, Any]:
         },
         "deadline_misses": timing.deadline_misses,
         "feedback_misses": timing.feedback_misses,
+        "uncertain_syncs": timing.uncertain_syncs,
         "skipped_cycles": timing.skipped_cycles,
         "loop_s": timing.loop_s,
         "compute_us": {"p50": pct(timing.compute, 0.5), "p99": pct(timing.compute, 0.99)},

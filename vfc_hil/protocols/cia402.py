@@ -132,6 +132,7 @@ EMCY_HEARTBEAT: Final = 0x8130  # life guard / heartbeat error
 EMCY_SYNC_LOST: Final = 0x8240  # unexpected state of SYNC (CiA 402: "sync error")
 EMCY_OVER_TORQUE: Final = 0x8311  # excess torque
 EMCY_GENERIC: Final = 0x1000
+EMCY_DEVICE_HARDWARE: Final = 0x5000  # device hardware (an injected drive fault)
 ERROR_REGISTER_GENERIC: Final = 0x01
 ERROR_REGISTER_COMMUNICATION: Final = 0x10
 

@@ -1,0 +1,72 @@
+"""Bad command lines: each exits 2 with one line that says what is wrong, no traceback, and
+leaves no run directory behind."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import CONFIGS
+from vfc_hil.cli import main
+
+ARM = str(CONFIGS / "arm.yaml")
+QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.steady_state_from_s=0")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        ([], "vfc-hil: error: the following arguments are required: COMMAND"),
+        (["frob"], "vfc-hil: error: argument COMMAND: invalid choice: 'frob' (choose from "
+                   "'simulate', 'run', 'monitor', 'record', 'stop', 'report')"),
+        (["run", "--bogus"], "vfc-hil: error: unrecognized arguments: --bogus"),
+        (["run", "--controller", "pid"], "vfc-hil run: error: argument --controller: invalid "
+         "choice: 'pid' (choose from 'inverse_dynamics', 'two_loop')"),
+        (["simulate", "--duration", "abc"],
+         "vfc-hil simulate: error: argument --duration: invalid float value: 'abc'"),
+        (["run", "--duration", "-1"], "vfc-hil: error: --set: run.duration_s: must be > 0"),
+        (["simulate", "--duration", "nan"],
+         "vfc-hil: error: --set: run.duration_s: must be a number, got 'nan'"),
+        (["run", "--duration", "2"], "vfc-hil: error: --set: run.steady_state_from_s: (10 s) "
+         "must be less than run.duration_s (2 s): the steady-state figures start there; for a "
+         "short run lower it too, e.g. --set run.steady_state_from_s=0"),
+        (["run", "--set", "nokey"], "vfc-hil: error: --set: nokey: expected key.path=value"),
+        (["run", "--set", "loop.nope=1"], "vfc-hil: error: --set: loop.nope: unknown key"),
+        (["simulate", "--set", "loop.period_s=0"],
+         "vfc-hil: error: --set: loop.period_s: must be > 0"),
+        (["run", "-c", "/nonexistent.yaml"], "vfc-hil: error: /nonexistent.yaml: no such file"),
+        (["run", "-c", ARM, "--out", "/proc/vfc-hil-run"], "vfc-hil: error: cannot write the run "
+         "directory /proc/vfc-hil-run: No such file or directory"),
+        (["run", "-c", ARM, *QUICK, "--can-log", "/nonexistent/x.log"],
+         "vfc-hil: error: cannot write the CAN log /nonexistent/x.log: No such file or directory"),
+        (["run", "-c", ARM, *QUICK, "--can-log", "bus.foo"], "vfc-hil: error: cannot write the "
+         "CAN log bus.foo: No write support for unknown log format \".foo\""),
+        (["run", "-c", ARM, *QUICK, "--set", "bus.interface=nonesuch"],
+         f"vfc-hil: error: {ARM}: simulator.embedded: the embedded simulated arm needs "
+         "bus.interface: virtual, not 'nonesuch'; run `firmware-sim --config FILE` beside the "
+         "service"),
+        (["monitor", "--zenoh-connect", "tcp/10.0.0.1:7447"], "vfc-hil: error: --set: "
+         "zenoh.connect: endpoint 'tcp/10.0.0.1:7447' is not tcp/127.0.0.1:PORT: only loopback "
+         "TCP is allowed here"),
+        (["record"], "vfc-hil record: error: the following arguments are required: --out"),
+        (["report", "/nonexistent-run"], "vfc-hil: error: /nonexistent-run: not a run directory"),
+    ],
+)  # fmt: skip
+def test_bad_command_line(
+    argv: list[str],
+    message: str,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    monkeypatch.chdir(tmp_path)  # a default run directory would appear under ./runs
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code  # type: ignore[assignment]
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == message
+    assert not (tmp_path / "runs").exists()

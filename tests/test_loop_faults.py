@@ -1,0 +1,289 @@
+"""The cyclic loop against scripted drives: each fault detected at its exact cycle, the drives
+quick-stopped with zero torque, malformed and foreign frames counted and survived.
+
+`ScriptedBus` is a python-can bus whose other end is two `SimDrive`s answering in the same
+thread: a SYNC applies the pending RPDOs and queues each drive's TPDO at once, so every test is
+deterministic to the cycle. `script(cycle)` may replace or add the frames of any cycle; the
+loop's clock is a counter that advances one period per SYNC (and by the timeout when a receive
+finds nothing), which makes the heartbeat timeout a number of cycles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import can
+import pytest
+
+from firmware_sim.drive import SimDrive
+from tests.stops import Rpdo, assert_stop_rpdos, rpdos_in
+from vfc_hil.build import build_controller, build_field
+from vfc_hil.config import load_config
+from vfc_hil.drive_master import DriveInfo
+from vfc_hil.loop import CyclicLoop, LoopResult, LoopSettings
+from vfc_hil.protocols import cia402 as p
+from vfc_hil.safety import SafetyLimits, SafetyMonitor
+from vfc_hil.samplelog import SampleLog, read_samples
+
+NODES = (1, 2)
+PERIOD = 0.0025
+CYCLES = 200
+MAX_MISSED = 4
+MAX_MALFORMED = 3
+HEARTBEAT_EVERY = 40  # cycles between the drives' heartbeats (0.1 s)
+HEARTBEAT_TIMEOUT_S = 0.301  # not a whole number of periods: no rounding at the boundary
+RATED = (50.0, 5.0)
+COUNTS = (128000, 163840)  # q = (45, 90) deg with the default encoders
+
+Frames = list[tuple[int, bytes]]
+Script = Callable[[int, Frames], Frames]  # (cycle, the drives' own frames) -> what goes out
+
+
+class ScriptedBus(can.BusABC):
+    """Two simulated drives behind a python-can bus, answering SYNC in the sender's thread."""
+
+    def __init__(self, script: Script | None = None) -> None:
+        super().__init__(channel="scripted")
+        self.now = 0.0
+        self.cycle = -1
+        self.script = script
+        self.drives = {n: SimDrive(RATED[i]) for i, n in enumerate(NODES)}
+        for drive in self.drives.values():
+            drive.write_mode(p.MODE_CST)
+            for command in (p.Command.SHUTDOWN, p.Command.SWITCH_ON, p.Command.ENABLE_OPERATION):
+                drive.write_controlword(p.CONTROLWORD[command])
+        self.pending: dict[int, tuple[int, int]] = {}
+        self.inbox: deque[can.Message] = deque()
+        self.sent: list[can.Message] = []  # what the loop sent, in order
+
+    def clock(self) -> float:
+        return self.now
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        cob = msg.arbitration_id
+        self.sent.append(
+            can.Message(arbitration_id=cob, data=bytes(msg.data), is_extended_id=False)
+        )
+        if cob - p.RPDO1_BASE in self.drives:
+            self.pending[cob - p.RPDO1_BASE] = p.decode_rpdo(msg.data)
+        elif cob == p.SYNC_ID:
+            self._on_sync()
+
+    def _on_sync(self) -> None:
+        self.cycle += 1
+        self.now += PERIOD
+        frames: Frames = []
+        for node, drive in self.drives.items():
+            drive.sync()
+            if node in self.pending:
+                controlword, torque = self.pending.pop(node)
+                frames += [(p.EMCY_BASE + node, e) for e in drive.write_controlword(controlword)]
+                drive.write_target_torque(torque)
+            frames.append(
+                (p.TPDO1_BASE + node, p.encode_tpdo(drive.statusword, COUNTS[node - 1], 0))
+            )
+            if self.cycle % HEARTBEAT_EVERY == 0:
+                frames.append((p.HEARTBEAT_BASE + node, p.encode_heartbeat(p.NmtState.OPERATIONAL)))
+        if self.script is not None:
+            frames = self.script(self.cycle, frames)
+        for cob, data in frames:
+            self.inbox.append(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next frame, or None after the whole timeout passed on the loop's clock."""
+        if self.inbox:
+            return self.inbox.popleft()
+        self.now += timeout or 0.0
+        return None
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        raise AssertionError("recv is overridden")
+
+    def rpdos(self) -> list[Rpdo]:
+        """Every RPDO the loop sent, in order, tagged with its SYNC index."""
+        return rpdos_in(self.sent, self.drives)
+
+
+def run_loop(tmp_path: Path, script: Script | None = None, **limits: Any) -> tuple[
+    LoopResult, ScriptedBus, Path
+]:  # fmt: skip
+    cfg = load_config(None, [f"limits.{k}={v}" for k, v in limits.items()])
+    bus = ScriptedBus(script)
+    field = build_field(cfg)
+    settings = LoopSettings(
+        period_s=PERIOD, cycles=CYCLES, lockstep=True, feedback_timeout_s=0.01, spin_s=0.0,
+        master_node_id=100, heartbeat_period_s=0.05, status_interval_s=1.0, shutdown_cycles=5,
+        max_missed_cycles=MAX_MISSED, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S,
+        max_malformed_cycles=MAX_MALFORMED,
+    )  # fmt: skip
+    infos = [
+        DriveInfo(n, RATED[i], cfg.plant.encoder_counts_per_rev[i]) for i, n in enumerate(NODES)
+    ]
+    path = tmp_path / "samples.csv"
+    with SampleLog(path, chunk_rows=50) as log:
+        loop = CyclicLoop(
+            bus, settings, build_controller(cfg, field), field, infos, log, clock=bus.clock,
+            safety=SafetyMonitor(SafetyLimits.from_config(cfg)),
+        )  # fmt: skip
+        result = loop.run()
+    return result, bus, path
+
+
+def assert_safe_stop(result: LoopResult, bus: ScriptedBus, cycle: int, reason: str) -> None:
+    """Stopped at `cycle` for `reason`, safely on the wire; the drives end switched off."""
+    assert (result.outcome, result.stop_reason) == ("stopped", reason)
+    assert result.stop_cycle == cycle
+    assert result.stop_t == pytest.approx(cycle * PERIOD)
+    assert_stop_rpdos(bus.rpdos(), cycle, len(NODES))
+    for drive in bus.drives.values():
+        assert drive.torque_permille == 0
+        assert drive.state in (p.State.SWITCH_ON_DISABLED, p.State.FAULT)
+
+
+def samples_up_to(path: Path, cycle: int) -> None:
+    """The log holds every cycle that produced a sample, in order, none after the stop."""
+    cycles = read_samples(path)["cycle"]
+    assert cycles.size > 0
+    assert cycles[-1] <= cycle
+    assert (cycles == sorted(cycles)).all()
+
+
+def test_scripted_drives_complete_a_run(tmp_path: Path) -> None:
+    result, bus, path = run_loop(tmp_path)
+    assert result.outcome == "completed"
+    assert read_samples(path)["cycle"].size == CYCLES
+    assert (result.frames.malformed, result.frames.unexpected) == (0, 0)
+    assert {d.state for d in bus.drives.values()} == {p.State.SWITCH_ON_DISABLED}
+
+
+def drop_tpdo(node: int, cycles: range) -> Script:
+    def script(cycle: int, frames: Frames) -> Frames:
+        if cycle in cycles:
+            return [f for f in frames if f[0] != p.TPDO1_BASE + node]
+        return frames
+
+    return script
+
+
+def test_missing_tpdos_below_the_bound_are_tolerated_and_counted(tmp_path: Path) -> None:
+    result, _, path = run_loop(tmp_path, drop_tpdo(2, range(50, 50 + MAX_MISSED)))
+    assert result.outcome == "completed"
+    assert result.timing.feedback_misses == MAX_MISSED
+    # The cycles without feedback are the gap in the log.
+    logged = set(read_samples(path)["cycle"].astype(int))
+    assert logged == set(range(CYCLES)) - set(range(50, 50 + MAX_MISSED))
+
+
+def test_one_more_missing_tpdo_stops_the_run(tmp_path: Path) -> None:
+    result, bus, path = run_loop(tmp_path, drop_tpdo(2, range(50, 60)))
+    stop = 50 + MAX_MISSED
+    assert_safe_stop(
+        result, bus, stop,
+        f"no TPDO from drive 2 at cycle {stop} ({MAX_MISSED + 1} consecutive cycles)",
+    )  # fmt: skip
+    samples_up_to(path, 49)
+
+
+def test_a_malformed_tpdo_is_counted_and_taken_as_missing(tmp_path: Path) -> None:
+    def short_tpdo(cycle: int, frames: Frames) -> Frames:
+        if cycle == 70:
+            return [(c, d[:5]) if c == p.TPDO1_BASE + 1 else (c, d) for c, d in frames]
+        return frames
+
+    result, _, _ = run_loop(tmp_path, short_tpdo)
+    assert result.outcome == "completed"
+    assert (result.frames.malformed, result.timing.feedback_misses) == (1, 1)
+
+
+def test_frames_of_other_nodes_are_counted_and_ignored(tmp_path: Path) -> None:
+    def foreign(cycle: int, frames: Frames) -> Frames:
+        return [*frames, (p.TPDO1_BASE + 9, bytes(8)), (0x123, b"\x01\x02"), (0x700 + 9, b"\x05")]
+
+    result, bus, _ = run_loop(tmp_path, foreign)
+    assert result.outcome == "completed"
+    # Three a SYNC, counted in every cycle, and in the stop's cycles as far as they were read.
+    assert 3 * CYCLES <= result.frames.unexpected <= 3 * (bus.cycle + 1)
+
+
+def test_persistent_malformed_frames_stop_the_run(tmp_path: Path) -> None:
+    def bad_emcy(cycle: int, frames: Frames) -> Frames:
+        return [*frames, (p.EMCY_BASE + 1, b"\x00\x10")] if cycle >= 20 else frames
+
+    result, bus, _ = run_loop(tmp_path, bad_emcy)
+    # Seen in cycles 20.. (drained at the start of the next one); one over the bound stops.
+    stop = 20 + MAX_MALFORMED + 1
+    assert_safe_stop(
+        result, bus, stop,
+        f"malformed frames from the drives in {MAX_MALFORMED + 1} consecutive cycles "
+        f"({MAX_MALFORMED + 1} in all)",
+    )  # fmt: skip
+
+
+def test_an_emcy_stops_the_run_in_its_cycle(tmp_path: Path) -> None:
+    def emcy(cycle: int, frames: Frames) -> Frames:
+        if cycle == 33:
+            return [(p.EMCY_BASE + 2, p.Emergency(0x2310, 0x03).encode()), *frames]
+        return frames
+
+    result, bus, path = run_loop(tmp_path, emcy)
+    assert_safe_stop(result, bus, 33, "drive 2: EMCY 0x2310 (error register 0x03)")
+    samples_up_to(path, 32)
+
+
+def test_a_fault_in_the_statusword_stops_the_run(tmp_path: Path) -> None:
+    """A drive reporting FAULT in its TPDO (its EMCY lost): stopped in that cycle."""
+    sw = p.encode_statusword(p.State.FAULT, p.SW_REMOTE)
+
+    def fault_tpdo(cycle: int, frames: Frames) -> Frames:
+        if cycle >= 12:
+            tpdo = p.encode_tpdo(sw, COUNTS[0], 0)
+            return [(c, tpdo) if c == p.TPDO1_BASE + 1 else (c, d) for c, d in frames]
+        return frames
+
+    result, bus, _ = run_loop(tmp_path, fault_tpdo)
+    assert_safe_stop(
+        result,
+        bus,
+        12,
+        f"drive 1 left operation enabled: 'fault' (statusword 0x{sw:04X}) at cycle 12",
+    )
+
+
+def test_a_silent_heartbeat_stops_the_run_after_its_timeout(tmp_path: Path) -> None:
+    def no_heartbeat_from_1(cycle: int, frames: Frames) -> Frames:
+        return [f for f in frames if f[0] != p.HEARTBEAT_BASE + 1] if cycle >= 40 else frames
+
+    result, bus, _ = run_loop(tmp_path, no_heartbeat_from_1)
+    # Last heard in the answer to SYNC 0, read at the start of cycle 1 (clock: 1 period); the
+    # check at the start of each cycle c (clock: c periods) first finds it silent for more than
+    # 0.301 s at c - 1 = 121.
+    stop = math.ceil(HEARTBEAT_TIMEOUT_S / PERIOD) + 1
+    assert result.stop_reason is not None
+    assert result.stop_reason.startswith("drive 1: heartbeat lost (none for 30")
+    assert result.stop_reason.endswith(" ms, timeout 301 ms)")
+    assert_safe_stop(result, bus, stop, result.stop_reason)
+
+
+def test_a_heartbeat_in_another_nmt_state_stops_the_run(tmp_path: Path) -> None:
+    def rebooted(cycle: int, frames: Frames) -> Frames:
+        if cycle == 80:
+            return [*frames, (p.HEARTBEAT_BASE + 2, p.encode_heartbeat(p.NmtState.BOOT_UP))]
+        return frames
+
+    result, bus, _ = run_loop(tmp_path, rebooted)
+    assert_safe_stop(result, bus, 81, "drive 2: its heartbeat reports NMT BOOT_UP")
+
+
+def test_a_safety_breach_sends_no_torque_from_its_cycle_on(tmp_path: Path) -> None:
+    # The arm holds still at x1 = 0.636 m: a box ending at 0.6 m is breached at once.
+    result, bus, path = run_loop(tmp_path, workspace_m="[[0.0, 0.6], [-0.1, 0.65]]")
+    assert result.stop_reason is not None
+    assert result.stop_reason.startswith("tip x1 = 0.636 m outside the workspace [0, 0.6] m")
+    assert_safe_stop(result, bus, 0, result.stop_reason)
+    samples = read_samples(path)
+    assert list(samples["cycle"]) == [0]
+    assert (samples["tau1"][0], samples["tau2"][0]) == (0.0, 0.0)

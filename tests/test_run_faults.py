@@ -1,0 +1,196 @@
+"""Faults in `vfc-hil run --lockstep` against the embedded simulated arm: each one detected at
+its cycle, the drives quick-stopped with zero torque from then on (read back from the CAN log),
+the reason in one line, exit 3, and the log complete up to the stop."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+import firmware_sim.node
+from tests.conftest import CONFIGS
+from tests.stops import assert_stop_rpdos, rpdos_in
+from vfc_hil.cli import main
+from vfc_hil.protocols import cia402 as p
+from vfc_hil.samplelog import read_samples
+
+NODES = (1, 2)
+PERIOD = 0.0025
+EXIT_FAULT = 3
+STOPPED_STATES = {p.State.SWITCH_ON_DISABLED.value, p.State.FAULT.value}
+FAULT_AT = "@0.5"
+FAULT_CYCLE = 200  # 0.5 s at 400 Hz: the arm's SYNC 200 is the first to show the fault
+MAX_MISSED = 4  # loop.max_missed_cycles of the defaults
+SHORT = ("--duration", "1", "--set", "run.steady_state_from_s=0")
+# A lockstep loop waits this long for a TPDO (not the default 1 s, a stalled process): the
+# drives' own SYNC watchdog (simulator.sync_timeout_ms, 100 ms) must not fire first.
+QUICK_TIMEOUT = ("--set", "loop.lockstep_timeout_s=0.01")
+
+
+def run_faulty(
+    tmp_path: Path, *args: str, expect: int = EXIT_FAULT, out: str = "run"
+) -> tuple[dict[str, Any], list[can.Message]]:
+    """A lockstep run with its CAN log; returns summary.json and every frame on the bus."""
+    out_dir = tmp_path / out
+    can_log = tmp_path / f"{out}.log"
+    argv = ["run", "--config", str(CONFIGS / "arm.yaml"), "--lockstep", "--out", str(out_dir),
+            "--no-figures", "--no-telemetry", "--can-log", str(can_log),
+            "--set", f"bus.channel=vfc-fault-{uuid.uuid4().hex[:8]}", *args]  # fmt: skip
+    assert main(argv) == expect
+    summary: dict[str, Any] = json.loads((out_dir / "summary.json").read_text())
+    summary["_run_dir"] = str(out_dir)
+    return summary, list(can.LogReader(can_log))
+
+
+def assert_safe_stop(
+    s: dict[str, Any], frames: list[can.Message], cycle: int, err: str, reason: str
+) -> None:
+    """Stopped for `reason` (the one line on stderr too) at `cycle`; zero torque from then on;
+    both drives switched off; the log holds every sample before the stop, in order."""
+    assert (s["outcome"], s["stop_reason"]) == ("stopped", reason)
+    assert err.strip().splitlines()[-1] == f"vfc-hil: stopped: {reason}"
+    assert s["stop_cycle"] == cycle
+    assert s["stop_t_s"] == pytest.approx(cycle * PERIOD)
+    assert_stop_rpdos(rpdos_in(frames, NODES), cycle, len(NODES))
+    heard = [d for d in s["drives"].values() if d["answered_stop"]]
+    assert {d["state"] for d in heard} <= STOPPED_STATES
+    cycles = read_samples(Path(s["_run_dir"]) / "samples.csv")["cycle"]
+    assert cycles[-1] <= cycle
+    assert np.all(np.diff(cycles) >= 1)
+
+
+@pytest.mark.parametrize(
+    "limit",
+    [
+        "limits.workspace_m=[[0.0, 0.75], [-0.1, 0.45]]",  # the circle's top is at 0.518 m
+        "limits.joint_deg=[[-170, 170], [-170, 120]]",  # q2 reaches 148 deg
+        "limits.joint_speed_rad_s=[0.3, 6.28]",  # qd1 reaches -0.42 rad/s
+        "limits.min_abs_sin_q2=0.6",  # |sin q2| falls to 0.53
+        "limits.torque_nm=[30, 15]",  # tau1 needs up to 46 N m: saturated for 0.5 s
+    ],
+)
+def test_a_limit_stops_the_run_at_the_same_cycle_as_offline(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], limit: str
+) -> None:
+    """The safety limits act on the sample, so the loop over CAN stops exactly where the
+    offline loop does, with the same samples up to and including the one that stopped it."""
+    bound = ("--duration", "12", "--set", limit)
+    sim_dir = tmp_path / "offline"
+    argv = ["simulate", "-c", str(CONFIGS / "arm.yaml"), "--out", str(sim_dir), "--no-figures"]
+    assert main([*argv, *bound]) == EXIT_FAULT
+    offline = json.loads((sim_dir / "summary.json").read_text())
+    capsys.readouterr()
+    s, frames = run_faulty(tmp_path, *bound)
+    k = offline["stop_cycle"]
+    assert k > 0
+    assert s["stop_reason"] == offline["stop_reason"]
+    assert_safe_stop(s, frames, k, capsys.readouterr().err, offline["stop_reason"])
+    a = read_samples(Path(s["_run_dir"]) / "samples.csv")
+    b = read_samples(sim_dir / "samples.csv")
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+@pytest.fixture
+def arms(monkeypatch: pytest.MonkeyPatch) -> list[firmware_sim.node.SimulatedArm]:
+    """The embedded simulated arms the runs of a test create, to look at their drives after."""
+    made: list[firmware_sim.node.SimulatedArm] = []
+    original = firmware_sim.node.SimulatedArm.__init__
+
+    def keep(self: firmware_sim.node.SimulatedArm, *args: Any, **kwargs: Any) -> None:
+        original(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(firmware_sim.node.SimulatedArm, "__init__", keep)
+    return made
+
+
+def assert_drives_stopped(arms: list[firmware_sim.node.SimulatedArm], faulted: int | None) -> None:
+    """What the simulated drives themselves ended in: no torque; FAULT only where injected."""
+    (arm,) = arms
+    for node, drive in arm.drives.items():
+        assert drive.torque_nm == 0.0
+        if node == faulted:
+            assert drive.state is p.State.FAULT
+        else:
+            assert drive.state in (p.State.SWITCH_ON_DISABLED, p.State.QUICK_STOP_ACTIVE)
+
+
+MISSING_TPDO = "no TPDO from drive {node} at cycle {cycle} ({n} consecutive cycles)"
+
+
+@pytest.mark.parametrize(
+    ("fault", "extra"),
+    [
+        ("silent-drive:1", ()),
+        ("dropped-tpdo:1", ()),
+        ("lost-sync:1", ()),
+        # Later than the loop waits, and than the five cycles it tolerates together.
+        ("delayed-tpdo:1", ("--set", "simulator.tpdo_delay_s=0.2")),
+    ],
+)
+def test_feedback_lost_from_one_drive_stops_after_the_tolerated_cycles(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    arms: list[firmware_sim.node.SimulatedArm],
+    fault: str,
+    extra: tuple[str, ...],
+) -> None:
+    s, frames = run_faulty(tmp_path, *SHORT, *QUICK_TIMEOUT, *extra, "--inject", fault + FAULT_AT)
+    stop = FAULT_CYCLE + MAX_MISSED
+    reason = MISSING_TPDO.format(node=1, cycle=stop, n=MAX_MISSED + 1)
+    assert_safe_stop(s, frames, stop, capsys.readouterr().err, reason)
+    samples = read_samples(Path(s["_run_dir"]) / "samples.csv")
+    assert list(samples["cycle"]) == list(range(FAULT_CYCLE))  # every sample before the fault
+    assert s["timing"]["feedback_misses"] == MAX_MISSED + 1
+    assert (s["drives"]["1"]["answered_stop"], s["drives"]["2"]["answered_stop"]) == (
+        False, True
+    )  # fmt: skip
+    assert_drives_stopped(arms, None)  # drive 1 too: it heard the stop, or stopped itself
+
+
+def test_an_isolated_lost_tpdo_is_tolerated_counted_and_reported(
+    tmp_path: Path, arms: list[firmware_sim.node.SimulatedArm]
+) -> None:
+    """Four cycles without drive 2's TPDO (a delay shorter than the tolerated run), then its
+    TPDOs come again: the run completes, and the misses are in summary.json."""
+    delay = ("--set", "simulator.tpdo_delay_s=0.025")  # 2.5 cycles of 10 ms: late, not lost
+    s, _ = run_faulty(
+        tmp_path, *SHORT, *QUICK_TIMEOUT, *delay, "--inject", "delayed-tpdo:2" + FAULT_AT,
+        "--set", "loop.max_missed_cycles=1000", expect=0,
+    )  # fmt: skip
+    assert s["outcome"] == "completed"
+    assert s["timing"]["feedback_misses"] >= 1
+    assert s["cycles"] + s["timing"]["feedback_misses"] == 400
+
+
+def test_a_drive_fault_stops_the_run_in_its_cycle(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], arms: list[firmware_sim.node.SimulatedArm]
+) -> None:
+    s, frames = run_faulty(tmp_path, *SHORT, "--inject", "drive-fault:2" + FAULT_AT)
+    reason = f"drive 2: EMCY 0x{p.EMCY_DEVICE_HARDWARE:04X} (error register 0x01)"
+    assert_safe_stop(s, frames, FAULT_CYCLE, capsys.readouterr().err, reason)
+    assert s["drives"]["2"]["state"] == p.State.FAULT.value
+    samples = read_samples(Path(s["_run_dir"]) / "samples.csv")
+    assert list(samples["cycle"]) == list(range(FAULT_CYCLE))
+    assert_drives_stopped(arms, faulted=2)
+
+
+def test_an_encoder_glitch_is_a_joint_speed_beyond_its_limit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], arms: list[firmware_sim.node.SimulatedArm]
+) -> None:
+    s, frames = run_faulty(tmp_path, *SHORT, "--inject", "encoder-glitch:1" + FAULT_AT)
+    jump = 100_000 * 2 * np.pi / 1_024_000 / PERIOD  # counts -> rad, over one period
+    assert s["stop_reason"].startswith(f"joint 1 speed {jump:.3g} rad/s beyond its limit 6.28")
+    assert_safe_stop(s, frames, FAULT_CYCLE, capsys.readouterr().err, s["stop_reason"])
+    samples = read_samples(Path(s["_run_dir"]) / "samples.csv")
+    # The glitched sample is logged, with the zero torque that went out instead.
+    assert list(samples["cycle"]) == list(range(FAULT_CYCLE + 1))
+    assert (samples["tau1"][-1], samples["tau2"][-1]) == (0.0, 0.0)
+    assert_drives_stopped(arms, None)
