@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import struct
 import threading
 import time
 from collections.abc import Callable
@@ -30,7 +31,11 @@ import can
 import canopen
 from canopen import SdoAbortedError
 from canopen.objectdictionary import ODVariable
-from canopen.sdo.constants import ABORT_INVALID_VALUE
+from canopen.sdo.constants import (
+    ABORT_INVALID_COMMAND_SPECIFIER,
+    ABORT_INVALID_VALUE,
+    RESPONSE_ABORTED,
+)
 
 from vfc_hil.config import Clock, Config
 from vfc_hil.frames import frame
@@ -110,6 +115,7 @@ NMT_ENTER: Final[dict[NmtState, NmtCommand]] = {
 NMT_FRAME_LENGTH: Final = 2
 NMT_ALL_NODES: Final = 0  # NMT node id 0 addresses every node
 SDO_FRAME_LENGTH: Final = 8  # CiA 301: an SDO frame always has 8 bytes
+SDO_ABORT_FORMAT: Final = "<BHBL"  # command, index, sub-index, abort code
 SYNC_FRAME_LENGTH: Final = 0
 
 # The COB-IDs a drive sends on: what the gate holds back once the drive is silent.
@@ -587,7 +593,16 @@ class SimulatedArm:
         if len(data) != SDO_FRAME_LENGTH:
             self.stats["malformed"] += 1
             return
-        end.node.sdo.on_request(can_id, data, timestamp)  # type: ignore[no-untyped-call]
+        try:
+            end.node.sdo.on_request(can_id, data, timestamp)  # type: ignore[no-untyped-call]
+        except struct.error:
+            # canopen 2.4: a segment or an unknown command before the node's first initiate
+            # makes its SdoServer.abort() pack an index of None. The answer it meant to give:
+            self.stats["malformed"] += 1
+            abort = struct.pack(
+                SDO_ABORT_FORMAT, RESPONSE_ABORTED, 0, 0, ABORT_INVALID_COMMAND_SPECIFIER
+            )
+            self._send([(SDO_TX_BASE + end.node_id, abort)])
         with self._lock:
             self._keep_silent(end)  # a 0x1017 write restarts canopen's heartbeat producer
 

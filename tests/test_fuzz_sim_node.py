@@ -69,14 +69,9 @@ IDS_IT_LISTENS_TO: Final = (
 
 Frame = tuple[int, bytes]
 
-# canopen 2.4's SDO server: a segment request, or an unknown command specifier, before the
-# node's first initiate makes its abort() pack an index of None (struct.error) out of its own
-# exception handler; the arm's guard then faults both drives (EMCY 0x1000). A known bug, pinned
-# by test_a_stray_sdo_frame_before_any_transfer_is_refused and kept out of the other properties
-# until it is fixed. These command specifiers (bits 5-7 of byte 0) set up the server's transfer.
-SDO_CCS_MASK: Final = 0xE0
-SDO_INITIATES: Final = frozenset({0x20, 0x40, 0xA0, 0xC0})  # download, upload, block up, down
-SDO_CCS_ABORT: Final = 0x80
+# What the arm answers an SDO frame that is no initiate, before any transfer (found by this
+# fuzzing: canopen 2.4's own abort() crashed on it and faulted both drives): abort 0x05040001.
+SDO_ABORT_INVALID_COMMAND: Final = bytes.fromhex("8000000001000405")
 
 # --- strategies --------------------------------------------------------------------------------
 node_byte = st.one_of(st.sampled_from((0, *NODE_IDS)), st.integers(0, 0xFF))
@@ -194,24 +189,11 @@ class Rig:
     tap: can.BusABC  # sees every frame the arm sends
     t: float = field(default_factory=time.time)
     sent: list[can.Message] = field(default_factory=list)  # what the tap has seen so far
-    sdo_set_up: set[int] = field(default_factory=set)  # nodes whose SDO server saw an initiate
 
     def feed(self, can_id: int, data: bytes, gap_s: float = 0.0) -> None:
-        """One frame to the arm's handlers, as canopen's receive thread would hand it (but not
-        a frame of the known canopen crash: see SDO_INITIATES)."""
+        """One frame to the arm's handlers, as canopen's receive thread would hand it."""
         self.t += gap_s
-        if self._known_canopen_crash(can_id, data):
-            return
         self.arm.network.notify(can_id, bytearray(data), self.t)
-
-    def _known_canopen_crash(self, can_id: int, data: bytes) -> bool:
-        node = can_id - c.SDO_RX_BASE
-        if node not in NODE_IDS or len(data) != 8:
-            return False
-        ccs = data[0] & SDO_CCS_MASK
-        if ccs in SDO_INITIATES:
-            self.sdo_set_up.add(node)
-        return node not in self.sdo_set_up and ccs not in SDO_INITIATES | {SDO_CCS_ABORT}
 
     def drain(self) -> list[can.Message]:
         """The frames the arm sent since the last drain (all of them are kept in `sent`)."""
@@ -354,11 +336,6 @@ def test_no_pdo_and_no_motion_outside_nmt_operational(
     assert [m for m in r.sent if m.arbitration_id & ~0x7F == c.TPDO1_BASE] == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="canopen 2.4 SdoServer.abort() packs index None before any initiate: a stray SDO "
-    "segment faults both simulated drives (found by fuzzing; fix in firmware_sim or canopen)",
-)
 @pytest.mark.parametrize("command", [0x00, 0x60, 0xE0])  # download segment, upload segment, ccs 7
 def test_a_stray_sdo_frame_before_any_transfer_is_refused(command: int) -> None:
     """One SDO frame that is no initiate, as the first a drive's server sees: it deserves an
@@ -367,3 +344,8 @@ def test_a_stray_sdo_frame_before_any_transfer_is_refused(command: int) -> None:
         r.arm.network.notify(c.SDO_RX_BASE + NODE_IDS[0], bytearray([command, *bytes(7)]), r.t)
         assert r.arm.stats["errors"] == 0
         assert {d.state for d in r.arm.drives.values()} == {c.State.SWITCH_ON_DISABLED}
+        # Sent from within notify(), so already in the tap's queue.
+        answers = [m for m in r.drain() if m.arbitration_id & ~0x7F == c.SDO_TX_BASE]
+        assert [(m.arbitration_id, bytes(m.data)) for m in answers] == [
+            (c.SDO_TX_BASE + NODE_IDS[0], SDO_ABORT_INVALID_COMMAND)
+        ]

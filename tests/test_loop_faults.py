@@ -130,6 +130,7 @@ def run_loop(tmp_path: Path, script: Script | None = None, **limits: Any) -> tup
             safety=SafetyMonitor(SafetyLimits.from_config(cfg)),
         )  # fmt: skip
         result = loop.run()
+    bus.shutdown()
     return result, bus, path
 
 

@@ -44,12 +44,10 @@ MISSES_TOLERATED: Final = 1_000_000
 # summary of a long log) around the cyclic phase; past duration + this the child is killed.
 OVERRUN_MARGIN_S: Final = 120.0
 TERMINATE_WAIT_S: Final = 15.0  # after SIGTERM (our Ctrl-C), the service's safe stop
-# The RSS growth the cyclic phase may show. The loop keeps three timing samples a cycle
-# (lateness, feedback, compute) as Python floats in lists, for the summary's percentiles: 24 B
-# a float object plus an 8 B list slot each. That growth is by design and grows with the run;
-# beyond it, a fixed slack covers the allocator's arenas and python-can's, canopen's and
-# Zenoh's buffers reaching their steady size. More than both is a leak.
-TIMING_BYTES_PER_CYCLE: Final = 3 * (24 + 8)
+# The RSS growth the cyclic phase may show: the loop keeps its timing in fixed histograms and
+# its samples go to disk, so nothing grows with the run; this slack covers the allocator's
+# arenas and python-can's, canopen's and Zenoh's buffers reaching their steady size. More is a
+# leak.
 RSS_SLACK_MIB: Final = 16.0
 MIB: Final = 1024 * 1024
 KIB: Final = 1024
@@ -159,22 +157,21 @@ def report(summary: dict[str, Any], cyc: list[Sample], wall: float, cpu: float) 
     print(f"  cycles {cycles} in {t['loop_s']:.1f} s of cyclic phase ({wall:.1f} s wall), "
           f"outcome {summary['outcome']}, CPU {100 * cpu / wall:.0f} % of a core")  # fmt: skip
     print(f"  deadline misses {misses} ({100 * misses / max(1, cycles):.3f} %): feedback "
-          f"{t['feedback_misses']}, skipped {t['skipped_cycles']}")  # fmt: skip
+          f"{t['feedback_misses']}, skipped {t['skipped_cycles']}; samples dropped for a slow "
+          f"SYNC send {t['uncertain_syncs']}")  # fmt: skip
     print(f"  SYNC lateness p50 {lat['p50']:.1f} us  p99 {lat['p99']:.1f} us  "
           f"max {lat['max']:.0f} us")  # fmt: skip
     first, last = cyc[0], cyc[-1]
     peak = max(s.rss_kib for s in cyc)
     growth = mib(last.rss_kib - first.rss_kib)
     span = last.t_s - first.t_s
-    allowed_cycles = round(span / summary["period_s"])
-    limit = RSS_SLACK_MIB + allowed_cycles * TIMING_BYTES_PER_CYCLE / MIB
+    limit = RSS_SLACK_MIB
     rate = growth / span * 3600 if span > 0 else 0.0
     print(f"  RSS start {mib(first.rss_kib):.1f} MiB (t {first.t_s:.1f} s)  end "
           f"{mib(last.rss_kib):.1f} MiB (t {last.t_s:.1f} s)  max {mib(peak):.1f} MiB  "
           f"({len(cyc)} samples)")  # fmt: skip
     print(f"  RSS growth {growth:+.2f} MiB over {span:.0f} s ({rate:+.1f} MiB/h); limit "
-          f"{limit:.1f} MiB = {RSS_SLACK_MIB:g} MiB slack + {allowed_cycles} cycles x "
-          f"{TIMING_BYTES_PER_CYCLE} B of per-cycle timing samples")  # fmt: skip
+          f"{limit:.1f} MiB")  # fmt: skip
     if growth > limit:
         print("soak: FAILED: RSS grew more than the limit: a leak?")
         return EXIT_RSS_GROWTH

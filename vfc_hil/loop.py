@@ -31,6 +31,7 @@ from .controllers import Controller, ControlStep
 from .drive_master import DriveInfo
 from .fields import VelocityField
 from .frames import frame
+from .histogram import DurationHistogram
 from .protocols import cia402 as p
 from .safety import SafetyMonitor
 from .samplelog import SampleLog
@@ -76,9 +77,11 @@ class FeedbackMissing(LoopStop):
 class Timing:
     """Per-cycle figures, in seconds; summarised into summary.json's `timing`."""
 
-    lateness: list[float] = field(default_factory=list)  # SYNC sent minus its deadline
-    compute: list[float] = field(default_factory=list)  # last TPDO in to last RPDO out
-    feedback: list[float] = field(default_factory=list)  # SYNC out to the last TPDO in
+    lateness: DurationHistogram = field(default_factory=DurationHistogram)  # SYNC out - deadline
+    compute: DurationHistogram = field(
+        default_factory=DurationHistogram
+    )  # last TPDO in to RPDOs out
+    feedback: DurationHistogram = field(default_factory=DurationHistogram)  # SYNC out to last TPDO
     deadline_misses: int = 0  # cycles without feedback in time, or whose RPDOs left late
     feedback_misses: int = 0  # cycles skipped for want of a TPDO within the deadline
     uncertain_syncs: int = 0  # cycles whose SYNC took too long to send: no sample taken
@@ -351,7 +354,7 @@ class CyclicLoop:
                     gap += 1
                     timing.feedback_misses += 1
                     timing.deadline_misses += 1
-                    timing.lateness.append(lateness)
+                    timing.lateness.add(lateness)
                     if missed > s.max_missed_cycles:
                         raise LoopStop(f"{miss} ({missed} consecutive cycles)") from None
                     if missed == 1 and tel is not None:
@@ -373,7 +376,7 @@ class CyclicLoop:
                     missed += 1
                     gap += 1
                     timing.uncertain_syncs += 1
-                    timing.lateness.append(lateness)
+                    timing.lateness.add(lateness)
                     if missed > s.max_missed_cycles:
                         raise LoopStop(
                             f"SYNC of cycle {cycle} took too long to send, no sample "
@@ -401,9 +404,9 @@ class CyclicLoop:
                 permille = [p.torque_to_permille(tau[i], rated[i]) for i in range(len(rated))]
                 self._send_rpdos(ENABLE, permille)
                 t_out = clock()
-                timing.lateness.append(lateness)
-                timing.feedback.append(t_in - t_sync)
-                timing.compute.append(t_out - t_in)
+                timing.lateness.add(lateness)
+                timing.feedback.add(t_in - t_sync)
+                timing.compute.add(t_out - t_in)
                 if not s.lockstep and t_out > deadline + period:
                     timing.deadline_misses += 1
                 sent = step._replace(

@@ -20,6 +20,7 @@ from .build import build_controller, build_field
 from .config import Config, ConfigError
 from .controllers import ControlStep
 from .drive_master import DriveError, DriveMaster
+from .histogram import DurationHistogram
 from .loop import CyclicLoop, LoopResult, LoopSettings, Terminated, Timing
 from .realtime import realtime_settings
 from .safety import SafetyLimits, SafetyMonitor
@@ -239,17 +240,18 @@ def _telemetry_stats(telemetry: Any) -> dict[str, Any] | None:
 
 
 def timing_summary(timing: Timing) -> dict[str, Any]:
-    def pct(values: list[float], q: float) -> float | None:
-        if not values:
-            return None
-        ordered = sorted(values)
-        return ordered[min(len(ordered) - 1, int(q * len(ordered)))] * US_PER_S
+    def pct(values: DurationHistogram, q: float) -> float | None:
+        v = values.quantile(q)
+        return None if v is None else v * US_PER_S
+
+    def most(values: DurationHistogram) -> float | None:
+        return None if values.max is None else values.max * US_PER_S
 
     return {
         "lateness_us": {
             "p50": pct(timing.lateness, 0.5),
             "p99": pct(timing.lateness, 0.99),
-            "max": max(timing.lateness) * US_PER_S if timing.lateness else None,
+            "max": most(timing.lateness),
         },
         "deadline_misses": timing.deadline_misses,
         "feedback_misses": timing.feedback_misses,
@@ -260,7 +262,7 @@ def timing_summary(timing: Timing) -> dict[str, Any]:
         "feedback_us": {
             "p50": pct(timing.feedback, 0.5),
             "p99": pct(timing.feedback, 0.99),
-            "max": max(timing.feedback) * US_PER_S if timing.feedback else None,
+            "max": most(timing.feedback),
         },
     }
 
