@@ -95,7 +95,9 @@ def main() -> int:
                 s, wall, cpu = run(args.config, out, sets, lockstep=False, telemetry=telemetry)
                 t = s["timing"]
                 lat = t["lateness_us"]
-                misses = t["deadline_misses"]
+                # A cycle without a control update: feedback late or lost, or a SYNC too slow to
+                # send to be sampled (loop.sync_send_tolerance_s).
+                misses = t["deadline_misses"] + t["uncertain_syncs"]
                 rate = misses / max(1, s["cycles"])
                 if hz == 400:
                     ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
@@ -107,7 +109,8 @@ def main() -> int:
                 print(
                     f"  {hz:5d} Hz  telemetry {'on ' if telemetry else 'off'}  lateness p50 "
                     f"{lat['p50']:6.1f} us  p99 {lat['p99']:7.1f} us  max {lat['max']:7.0f} us  "
-                    f"misses {misses} ({100 * rate:.3f} %)  compute p50 "
+                    f"misses {misses} ({100 * rate:.3f} %; {t['uncertain_syncs']} slow SYNC "
+                    f"sends)  compute p50 "
                     f"{t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % of a core"
                     f"{drops}  [{s['outcome']}]"
                 )
