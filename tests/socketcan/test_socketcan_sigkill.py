@@ -41,9 +41,12 @@ CONFIG: Final = CONFIGS / "arm-socketcan.yaml"
 CHUNK_ROWS: Final = 100  # samples.csv is flushed every this many rows: 0.25 s at 400 Hz
 CHUNKS_BEFORE_KILL: Final = 2
 # Syscalls in user-mode Linux are slow (about 1 ms a cross-process cycle) and its one CPU runs
-# both processes: the run must not stop on missed or late cycles. It is killed long before 30 s.
+# both processes: the run must not stop on missed or late cycles, nor on the joint speed, whose
+# Euler estimate spikes when the drives' SYNC timestamps and the loop's drift that far apart.
+# It is killed long before 30 s.
 SERVICE_SETTINGS: Final = (
     "loop.max_missed_cycles=1000",
+    "limits.joint_speed_rad_s=[1000, 1000]",
     "loop.feedback_timeout_s=0.0024",
     f"run.log_chunk_rows={CHUNK_ROWS}",
 )
