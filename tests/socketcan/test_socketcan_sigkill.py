@@ -3,10 +3,15 @@
 A killed service cannot stop anything: no quick stop, no NMT stop, no summary. What protects the
 arm then is each drive's heartbeat consumer (0x1016, written at start-up): once the master's
 heartbeat has been silent for master.drive_consumer_timeout_ms, the drive reacts per 0x6007 and
-says so with EMCY 0x8130. This test kills `vfc-hil run` (real time) while `firmware-sim` drives
-the arm in its own process on vcan0, as on the bench, and checks with its own SocketCAN socket
+says so with EMCY 0x8130. This test kills `vfc-hil run` while `firmware-sim` drives the arm in
+its own process on vcan0, as on the bench, and checks with its own SocketCAN socket
 and a canopen SDO client that both drives did exactly that, and that samples.csv holds every
 row up to its last flushed chunk.
+
+Both run in lockstep: the heartbeats and the drives' watchdogs run on the wall clock either
+way, while real-time control inside user-mode Linux is not: its slow syscalls put milliseconds
+between the loop's SYNC times and the drives', enough for the Euler velocity to spike and the
+safety limits (rightly) to stop the run before the kill.
 """
 
 from __future__ import annotations
@@ -41,13 +46,9 @@ CONFIG: Final = CONFIGS / "arm-socketcan.yaml"
 CHUNK_ROWS: Final = 100  # samples.csv is flushed every this many rows: 0.25 s at 400 Hz
 CHUNKS_BEFORE_KILL: Final = 2
 # Syscalls in user-mode Linux are slow (about 1 ms a cross-process cycle) and its one CPU runs
-# both processes: the run must not stop on missed or late cycles, nor on the joint speed, whose
-# Euler estimate spikes when the drives' SYNC timestamps and the loop's drift that far apart.
-# It is killed long before 30 s.
+# both processes: the run must not stop on a late cycle. It is killed long before 30 s.
 SERVICE_SETTINGS: Final = (
     "loop.max_missed_cycles=1000",
-    "limits.joint_speed_rad_s=[1000, 1000]",
-    "loop.feedback_timeout_s=0.0024",
     f"run.log_chunk_rows={CHUNK_ROWS}",
 )
 RUN_DURATION_S: Final = 30
@@ -84,9 +85,9 @@ def stop_process(proc: subprocess.Popen[bytes] | subprocess.Popen[str]) -> None:
 
 @pytest.fixture
 def firmware_sim() -> Iterator[subprocess.Popen[str]]:
-    """A real-time `firmware-sim` process on vcan0, ready; always terminated and reaped."""
+    """A `firmware-sim --lockstep` process on vcan0, ready; always terminated and reaped."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "firmware_sim.cli", "--config", str(CONFIG)],
+        [sys.executable, "-m", "firmware_sim.cli", "--config", str(CONFIG), "--lockstep"],
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
         text=True,
@@ -146,7 +147,7 @@ def test_sigkill_leaves_the_drives_stopped_by_their_heartbeat_consumer(
     beat_s = m.heartbeat_period_ms / 1000
     out = tmp_path / "run"
     log, err = out / "samples.csv", tmp_path / "service.stderr"
-    argv = [sys.executable, "-m", "vfc_hil", "run", "--config", str(CONFIG),
+    argv = [sys.executable, "-m", "vfc_hil", "run", "--config", str(CONFIG), "--lockstep",
             "--no-telemetry", "--duration", str(RUN_DURATION_S), "--out", str(out),
             "--no-figures", *(a for s in SERVICE_SETTINGS for a in ("--set", s))]  # fmt: skip
     watched = [
@@ -212,9 +213,5 @@ def test_sigkill_leaves_the_drives_stopped_by_their_heartbeat_consumer(
     # Exactly the newline-terminated rows (a row cut by the kill is no row, even if it parses).
     assert len(cycles) == len(lines) - 2 >= rows_seen, f"trailing partial row {partial!r}"
     assert all(np.all(np.isfinite(rows[name])) for name in COLUMNS)
-    assert cycles[0] == 0
-    gaps = np.diff(cycles)
-    # Consecutive, but for the cycles the real-time loop missed and tolerated (not logged).
-    assert np.all(gaps >= 1), "cycles out of order or repeated"
-    assert np.all(gaps <= 1 + CFG.loop.max_missed_cycles)
+    assert np.array_equal(cycles, np.arange(len(cycles)))  # every cycle from 0, in order
     assert np.all(np.diff(rows["t"]) > 0)
