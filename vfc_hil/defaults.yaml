@@ -39,8 +39,10 @@ loop:
   max_malformed_cycles: 4    # consecutive cycles with a malformed frame from a drive that are
                              # tolerated (counted and ignored); one more stops the run
   spin_s: 0.0003             # sleep until this long before each deadline, then spin on the clock
-  sync_send_tolerance_s: 0.0002  # realtime: a SYNC whose send takes longer (the loop was
-                             # preempted) has no well-known time: that cycle gives no sample
+  sync_send_tolerance_s: 0.0005  # realtime: a SYNC whose send takes longer (the loop was
+                             # preempted) has no well-known time: that cycle gives no sample (a
+                             # fifth of T: a velocity off by at most 20 % in one sample, and
+                             # never the spike of a stall of milliseconds)
   realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
   cpu_affinity: []           # CPUs to pin the service to, e.g. [1]; [] leaves it free
   gc: freeze                 # default | freeze (collect and freeze the heap before the loop, and
