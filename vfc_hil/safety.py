@@ -48,9 +48,32 @@ class SafetyMonitor:
     def __init__(self, limits: SafetyLimits) -> None:
         self.limits = limits
         self.saturated_cycles = 0
+        # The bounds flattened for the test every cycle makes (a few comparisons, no loops).
+        (j1, j2), (x1, x2) = limits.joint_rad, limits.workspace_m
+        self._bounds = (*j1, *j2, *limits.joint_speed_rad_s, *x1, *x2, limits.min_abs_sin_q2)
 
     def check(self, step: ControlStep) -> str | None:
         """The reason this step's torque must not be sent, or None."""
+        q1lo, q1hi, q2lo, q2hi, w1, w2, x1lo, x1hi, x2lo, x2hi, sin_min = self._bounds
+        q1, q2 = step.q
+        qd1, qd2 = step.qd
+        x1, x2 = step.x
+        t1, t2 = step.tau
+        # NaN fails every comparison, so any non-finite value takes the slow path too.
+        if (
+            q1lo <= q1 <= q1hi and q2lo <= q2 <= q2hi
+            and -w1 <= qd1 <= w1 and -w2 <= qd2 <= w2
+            and x1lo <= x1 <= x1hi and x2lo <= x2 <= x2hi
+            and abs(math.sin(q2)) >= sin_min
+            and math.isfinite(t1) and math.isfinite(t2)
+            and not step.saturated
+        ):  # fmt: skip
+            self.saturated_cycles = 0
+            return None
+        return self._breach(step)
+
+    def _breach(self, step: ControlStep) -> str | None:
+        """Which limit the step breaches, worded for the user (or None: only saturated)."""
         lim = self.limits
         tau = step.tau
         if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
