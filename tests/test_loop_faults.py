@@ -173,10 +173,34 @@ def drop_tpdo(node: int, cycles: range) -> Script:
 def test_missing_tpdos_below_the_bound_are_tolerated_and_counted(tmp_path: Path) -> None:
     result, _, path = run_loop(tmp_path, drop_tpdo(2, range(50, 50 + MAX_MISSED)))
     assert result.outcome == "completed"
-    assert result.timing.feedback_misses == MAX_MISSED
-    # The cycles without feedback are the gap in the log.
+    assert (result.timing.feedback_misses, result.timing.resync_cycles) == (MAX_MISSED, 1)
+    # The cycles without feedback are the gap in the log, and the one after them (its TPDOs
+    # could have been late answers to the last missed SYNC).
     logged = set(read_samples(path)["cycle"].astype(int))
-    assert logged == set(range(CYCLES)) - set(range(50, 50 + MAX_MISSED))
+    assert logged == set(range(CYCLES)) - set(range(50, 50 + MAX_MISSED + 1))
+
+
+def test_a_late_answer_to_a_missed_sync_is_not_taken_for_the_next(tmp_path: Path) -> None:
+    """Drive 1's TPDO of cycle 60 comes after SYNC 61 (before its own): a loop that took it
+    for cycle 61's would see half the velocity, then double. Cycle 61 gives no sample, and
+    cycle 62's velocity spans the three periods from cycle 59 on."""
+    held: list[tuple[int, bytes]] = []
+
+    def late(cycle: int, frames: Frames) -> Frames:
+        tpdo = p.TPDO1_BASE + 1
+        if cycle == 60:
+            held.extend(f for f in frames if f[0] == tpdo)
+            return [f for f in frames if f[0] != tpdo]
+        if cycle == 61:
+            return [*held, *frames]  # the stale one first, then this cycle's
+        return frames
+
+    result, _, path = run_loop(tmp_path, late)
+    assert result.outcome == "completed"
+    assert (result.timing.feedback_misses, result.timing.resync_cycles) == (1, 1)
+    logged = read_samples(path)["cycle"].astype(int)
+    assert {59, 62} <= set(logged)
+    assert not {60, 61} & set(logged)
 
 
 def test_one_more_missing_tpdo_stops_the_run(tmp_path: Path) -> None:

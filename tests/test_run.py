@@ -64,7 +64,8 @@ def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
     s = run_cli(tmp_path, "--lockstep", *SHORT)
     timing = s["timing"]
     assert set(timing) == {
-        "lateness_us", "deadline_misses", "feedback_misses", "uncertain_syncs", "skipped_cycles",
+        "lateness_us", "deadline_misses", "feedback_misses", "uncertain_syncs", "resync_cycles",
+        "skipped_cycles",
         "compute_us",
         "feedback_us", "loop_s",
     }  # fmt: skip
@@ -80,7 +81,10 @@ def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
     assert (s["mode"], s["outcome"]) == ("realtime", "completed")
     timing = s["timing"]
     # Every one of the 400 deadlines is a sample, or a cycle counted as missed or skipped.
-    lost = timing["feedback_misses"] + timing["uncertain_syncs"] + timing["skipped_cycles"]
+    lost = (
+        timing["feedback_misses"] + timing["uncertain_syncs"] + timing["resync_cycles"]
+        + timing["skipped_cycles"]
+    )  # fmt: skip
     assert s["cycles"] + lost == 400
     t = read_samples(Path(s["_run_dir"]) / "samples.csv")["t"]
     # SYNC times follow absolute deadlines: no drift over the run.
@@ -177,7 +181,7 @@ def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
     assert r.timing.skipped_cycles >= 10
     assert r.timing.deadline_misses >= r.timing.skipped_cycles
     cycles = read_samples(tmp_path / "samples.csv")["cycle"]
-    lost = r.timing.feedback_misses + r.timing.uncertain_syncs
+    lost = r.timing.feedback_misses + r.timing.uncertain_syncs + r.timing.resync_cycles
     assert cycles[-1] >= 399 - lost  # the run kept to its schedule
     assert np.max(np.diff(cycles)) >= 11  # and the stall is a gap in the log
     assert len(cycles) == 400 - r.timing.skipped_cycles - lost

@@ -167,7 +167,9 @@ def test_an_isolated_lost_tpdo_is_tolerated_counted_and_reported(
     )  # fmt: skip
     assert s["outcome"] == "completed"
     assert s["timing"]["feedback_misses"] >= 1
-    assert s["cycles"] + s["timing"]["feedback_misses"] == 400
+    # Each miss streak is followed by one cycle whose TPDOs may be late answers: no sample.
+    assert s["timing"]["resync_cycles"] >= 1
+    assert s["cycles"] + s["timing"]["feedback_misses"] + s["timing"]["resync_cycles"] == 400
 
 
 def test_a_drive_fault_stops_the_run_in_its_cycle(

@@ -110,7 +110,7 @@ def main() -> int:
                     f"  {hz:5d} Hz  telemetry {'on ' if telemetry else 'off'}  lateness p50 "
                     f"{lat['p50']:6.1f} us  p99 {lat['p99']:7.1f} us  max {lat['max']:7.0f} us  "
                     f"misses {misses} ({100 * rate:.3f} %; {t['uncertain_syncs']} slow SYNC "
-                    f"sends)  compute p50 "
+                    f"sends; +{t['resync_cycles']} resync)  compute p50 "
                     f"{t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % of a core"
                     f"{drops}  [{s['outcome']}]"
                 )

@@ -158,7 +158,7 @@ def report(summary: dict[str, Any], cyc: list[Sample], wall: float, cpu: float) 
           f"outcome {summary['outcome']}, CPU {100 * cpu / wall:.0f} % of a core")  # fmt: skip
     print(f"  deadline misses {misses} ({100 * misses / max(1, cycles):.3f} %): feedback "
           f"{t['feedback_misses']}, skipped {t['skipped_cycles']}; samples dropped for a slow "
-          f"SYNC send {t['uncertain_syncs']}")  # fmt: skip
+          f"SYNC send {t['uncertain_syncs']}, after a miss {t['resync_cycles']}")  # fmt: skip
     print(f"  SYNC lateness p50 {lat['p50']:.1f} us  p99 {lat['p99']:.1f} us  "
           f"max {lat['max']:.0f} us")  # fmt: skip
     first, last = cyc[0], cyc[-1]

@@ -85,6 +85,7 @@ class Timing:
     deadline_misses: int = 0  # cycles without feedback in time, or whose RPDOs left late
     feedback_misses: int = 0  # cycles skipped for want of a TPDO within the deadline
     uncertain_syncs: int = 0  # cycles whose SYNC took too long to send: no sample taken
+    resync_cycles: int = 0  # first cycles after a feedback miss: no sample taken (see _cycles)
     skipped_cycles: int = 0  # deadlines skipped after the loop itself overran whole periods
     loop_s: float = 0.0  # wall-clock time of the cyclic phase, first SYNC to last RPDO
 
@@ -295,6 +296,7 @@ class CyclicLoop:
         next_heartbeat = 0.0
         next_status = 0.0
         missed = 0  # consecutive cycles without complete feedback from the drives
+        after_miss = False  # the previous cycle's feedback was missing
         malformed = 0  # consecutive cycles in which a drive sent a malformed frame
         gap = 1  # periods since the last sample the controller saw (lockstep)
         last_sample_sync: float | None = None  # real time: when that sample's SYNC left
@@ -355,6 +357,7 @@ class CyclicLoop:
                     timing.feedback_misses += 1
                     timing.deadline_misses += 1
                     timing.lateness.add(lateness)
+                    after_miss = True
                     if missed > s.max_missed_cycles:
                         raise LoopStop(f"{miss} ({missed} consecutive cycles)") from None
                     if missed == 1 and tel is not None:
@@ -371,6 +374,17 @@ class CyclicLoop:
                             f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
                         )
                     counts.append(self._unwrap[i](pos))
+                # A TPDO carries no cycle counter: after a miss, a late answer to the missed SYNC
+                # that arrives after this one's passes for this cycle's, half a velocity now
+                # and double the next. So the first cycle after a miss gives no sample either;
+                # its stragglers are drained before the next SYNC.
+                resync, after_miss = after_miss, False
+                if resync:
+                    # Feedback came, so the miss streak does not grow; the drives hold torque.
+                    gap += 1
+                    timing.resync_cycles += 1
+                    timing.lateness.add(lateness)
+                    continue
                 if uncertain:
                     # Like a missing TPDO, without the lateness: the drives hold their torque.
                     missed += 1

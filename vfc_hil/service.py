@@ -256,6 +256,7 @@ def timing_summary(timing: Timing) -> dict[str, Any]:
         "deadline_misses": timing.deadline_misses,
         "feedback_misses": timing.feedback_misses,
         "uncertain_syncs": timing.uncertain_syncs,
+        "resync_cycles": timing.resync_cycles,
         "skipped_cycles": timing.skipped_cycles,
         "loop_s": timing.loop_s,
         "compute_us": {"p50": pct(timing.compute, 0.5), "p99": pct(timing.compute, 0.99)},
