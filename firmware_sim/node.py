@@ -208,6 +208,11 @@ class SimulatedArm:
         self._clock = clock
         sim = cfg.simulator
         self._schedule = FaultSchedule(sim.inject, cfg.drives.node_ids)
+        # In lockstep the service may leave loop.lockstep_timeout_s between two SYNCs while it
+        # waits for a TPDO: a pause it makes on purpose, on top of which the watchdog counts.
+        self._sync_timeout_s = sim.sync_timeout_ms / MS_PER_S + (
+            cfg.loop.lockstep_timeout_s if clock == "lockstep" else 0.0
+        )
         self._silent: set[int] = set()  # node ids of silenced drives (read by the gate)
         self._sender = {b + n: n for b in TRANSMIT_BASES for n in cfg.drives.node_ids}
         self._bus: can.BusABC = _TransmitGate(bus, self._is_muted)
@@ -556,7 +561,7 @@ class SimulatedArm:
         """A silence longer than its timeout while OPERATIONAL: the master's heartbeat, or SYNC
         while producing torque, is lost."""
         frames: Frames = []
-        sync_timeout_s = self._cfg.simulator.sync_timeout_ms / MS_PER_S
+        sync_timeout_s = self._sync_timeout_s
         with self._lock:
             for end in self._endpoints.values():
                 consumer = end.consumer

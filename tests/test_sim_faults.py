@@ -33,6 +33,9 @@ K = 20  # ... which is this SYNC at 400 Hz
 LATER = "0.075"  # a second fault, SYNC 30
 PATIENT_SYNC_MS = 60_000  # SYNC watchdog of the tests that pace SYNCs by hand for other reasons
 SYNC_TIMEOUT_MS = 100  # of the tests about it
+# In lockstep the drives' SYNC watchdog waits the service's lockstep timeout on top: keep it
+# negligible in the tests of the watchdog.
+BRIEF_LOCKSTEP = ("loop.lockstep_timeout_s=0.0001",)
 SLACK_S = 0.1  # scheduling slack on top of the watchdog's poll, for a loaded machine
 HEARTBEAT_MS = 10  # the silent drive's heartbeat, to see it stop
 RACE_S = 0.005  # a heartbeat already inside python-can's send as the silence began
@@ -292,7 +295,9 @@ def test_drive_fault_on_every_drive_once_with_its_emcy(
 
 
 def test_lost_sync_then_the_sync_watchdog_quick_stops(make_fault_rig: FaultRigFactory) -> None:
-    r = make_fault_rig(f"lost-sync:2@{AT}", sync_timeout_ms=SYNC_TIMEOUT_MS)
+    r = make_fault_rig(
+        f"lost-sync:2@{AT}", sync_timeout_ms=SYNC_TIMEOUT_MS, overrides=BRIEF_LOCKSTEP
+    )
     a, b = r.ids
     timeout_s = SYNC_TIMEOUT_MS / 1000
     r.prepare(a, b)
@@ -326,7 +331,7 @@ def test_lost_sync_then_the_sync_watchdog_quick_stops(make_fault_rig: FaultRigFa
 def test_sync_watchdog_without_injection(make_fault_rig: FaultRigFactory) -> None:
     """Armed by the first SYNC, only for a drive producing torque; SYNC silent this long: a
     quick stop per 0x6007 and EMCY 0x8240, once."""
-    r = make_fault_rig(sync_timeout_ms=SYNC_TIMEOUT_MS)
+    r = make_fault_rig(sync_timeout_ms=SYNC_TIMEOUT_MS, overrides=BRIEF_LOCKSTEP)
     a, b = r.ids
     timeout_s = SYNC_TIMEOUT_MS / 1000
     r.prepare(a)  # drive b is not enabled: no torque, no watchdog

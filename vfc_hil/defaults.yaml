@@ -88,7 +88,9 @@ simulator:
   # Each simulated drive's own protection, with or without injected faults:
   sync_timeout_ms: 100       # SYNC watchdog: no SYNC this long while producing torque (armed by
                              # the first SYNC of a cyclic phase) -> react as on the master's
-                             # heartbeat loss (0x6007, master.abort_connection_option), EMCY 0x8240
+                             # heartbeat loss (0x6007, master.abort_connection_option), EMCY 0x8240;
+                             # with the lockstep clock, loop.lockstep_timeout_s longer (the service
+                             # may wait that long for a TPDO before its next SYNC)
   fault_torque_permille: [3200, 3200]  # a target torque beyond this, per mille of the rated torque,
                              # faults the drive (EMCY 0x8311); above the service's saturation
                              # (limits.torque_nm over drives.rated_torque_nm: 3000 per mille)

@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import select
+import signal
 import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Final
 
 import pytest
 
+from tests.conftest import CONFIGS
+
 VCAN = "vcan0"
+CONFIG: Final = CONFIGS / "arm-socketcan.yaml"
+READY_TIMEOUT_S: Final = 30.0  # firmware-sim's start inside user-mode Linux
+STOP_TIMEOUT_S: Final = 10.0
 
 
 def vcan_problem() -> str | None:
@@ -37,3 +49,39 @@ def _require_vcan(request: pytest.FixtureRequest) -> None:
             "`tools/uml-vcan -- pytest -m socketcan tests/socketcan`",
             pytrace=False,
         )
+
+
+def stop_process(proc: subprocess.Popen[bytes] | subprocess.Popen[str]) -> None:
+    """SIGTERM, a bounded wait, then SIGKILL: nothing we started outlives the test."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(STOP_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+@pytest.fixture
+def firmware_sim() -> Iterator[subprocess.Popen[str]]:
+    """A `firmware-sim --lockstep` process on vcan0, ready; always terminated and reaped."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "firmware_sim.cli", "--config", str(CONFIG), "--lockstep"],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert proc.stderr is not None
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        line = ""
+        while "firmware-sim: drives" not in line:
+            left = deadline - time.monotonic()
+            assert left > 0, "firmware-sim did not report ready"
+            ready, _, _ = select.select([proc.stderr], [], [], left)
+            if ready:
+                line = proc.stderr.readline()
+                assert line, f"firmware-sim exited early with {proc.poll()}"
+        yield proc
+    finally:
+        stop_process(proc)

@@ -8,59 +8,22 @@ bench. Lockstep, so that the result is the offline simulation's, bit for bit.
 from __future__ import annotations
 
 import json
-import select
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.conftest import CONFIGS
+from tests.socketcan.conftest import CONFIG, STOP_TIMEOUT_S
 from vfc_hil.cli import main
 from vfc_hil.protocols.cia402 import State
 from vfc_hil.samplelog import read_samples
 
 pytestmark = pytest.mark.socketcan
 
-CONFIG = CONFIGS / "arm-socketcan.yaml"
-READY_TIMEOUT_S = 20.0
 RUN_TIMEOUT_S = 300.0
-STOP_TIMEOUT_S = 10.0
-
-
-@pytest.fixture
-def firmware_sim() -> Iterator[subprocess.Popen[str]]:
-    """A `firmware-sim --lockstep` process on vcan0, ready; always terminated and reaped."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "firmware_sim.cli", "--config", str(CONFIG), "--lockstep"],
-        stderr=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        assert proc.stderr is not None
-        deadline = time.monotonic() + READY_TIMEOUT_S
-        line = ""
-        while "firmware-sim: drives" not in line:
-            left = deadline - time.monotonic()
-            assert left > 0, "firmware-sim did not report ready"
-            ready, _, _ = select.select([proc.stderr], [], [], left)
-            if ready:
-                line = proc.stderr.readline()
-                assert line, f"firmware-sim exited early with {proc.poll()}"
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(STOP_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def run_service(out: Path, *args: str) -> dict[str, object]:

@@ -18,12 +18,10 @@ from __future__ import annotations
 
 import contextlib
 import os
-import select
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Final
 
@@ -33,8 +31,7 @@ import numpy as np
 import pytest
 
 from firmware_sim.node import EDS_PATH
-from tests.conftest import CONFIGS
-from tests.socketcan.conftest import VCAN
+from tests.socketcan.conftest import CONFIG, STOP_TIMEOUT_S, VCAN, stop_process
 from vfc_hil.config import load_config
 from vfc_hil.protocols import cia402 as c
 from vfc_hil.samplelog import COLUMNS, read_samples
@@ -42,7 +39,6 @@ from vfc_hil.summary import FILENAME as SUMMARY
 
 pytestmark = pytest.mark.socketcan
 
-CONFIG: Final = CONFIGS / "arm-socketcan.yaml"
 CHUNK_ROWS: Final = 100  # samples.csv is flushed every this many rows: 0.25 s at 400 Hz
 CHUNKS_BEFORE_KILL: Final = 2
 # Syscalls in user-mode Linux are slow (about 1 ms a cross-process cycle) and its one CPU runs
@@ -52,7 +48,6 @@ SERVICE_SETTINGS: Final = (
     f"run.log_chunk_rows={CHUNK_ROWS}",
 )
 RUN_DURATION_S: Final = 30
-READY_TIMEOUT_S: Final = 30.0  # firmware-sim's start inside UML
 RUNNING_TIMEOUT_S: Final = 120.0  # the service's start-up and its first chunks inside UML
 LISTEN_BEFORE_KILL_S: Final = 0.1  # our socket sees the cyclic phase before the kill
 # The drive's watchdog polls every 10 ms; inside UML its thread may wake late too.
@@ -62,7 +57,6 @@ EMCY_SLACK_S: Final = 0.3
 MASTER_SILENT_AFTER_S: Final = 0.05
 COLLECT_S: Final = 3.0  # how long after the kill the frames are gathered
 SDO_TIMEOUT_S: Final = 2.0
-STOP_TIMEOUT_S: Final = 10.0
 POLL_S: Final = 0.1
 
 CFG: Final = load_config(CONFIG, list(SERVICE_SETTINGS))
@@ -70,42 +64,6 @@ NODE_IDS: Final = CFG.drives.node_ids
 MASTER_IDS: Final = (c.SYNC_ID, c.HEARTBEAT_BASE + CFG.master.node_id)
 QUICK_STOP: Final = 3  # 0x6007 abort connection option
 STOPPED: Final = frozenset({c.State.QUICK_STOP_ACTIVE, c.State.SWITCH_ON_DISABLED})
-
-
-def stop_process(proc: subprocess.Popen[bytes] | subprocess.Popen[str]) -> None:
-    """SIGTERM, a bounded wait, then SIGKILL: nothing we started outlives the test."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(STOP_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
-@pytest.fixture
-def firmware_sim() -> Iterator[subprocess.Popen[str]]:
-    """A `firmware-sim --lockstep` process on vcan0, ready; always terminated and reaped."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "firmware_sim.cli", "--config", str(CONFIG), "--lockstep"],
-        stderr=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        assert proc.stderr is not None
-        deadline = time.monotonic() + READY_TIMEOUT_S
-        line = ""
-        while "firmware-sim: drives" not in line:
-            left = deadline - time.monotonic()
-            assert left > 0, "firmware-sim did not report ready"
-            ready, _, _ = select.select([proc.stderr], [], [], left)
-            if ready:
-                line = proc.stderr.readline()
-                assert line, f"firmware-sim exited early with {proc.poll()}"
-        yield proc
-    finally:
-        stop_process(proc)
 
 
 def complete_rows(path: Path) -> int:
