@@ -37,6 +37,8 @@ MAX_MALFORMED = 3
 HEARTBEAT_EVERY = 40  # cycles between the drives' heartbeats (0.1 s)
 HEARTBEAT_TIMEOUT_S = 0.301  # not a whole number of periods: no rounding at the boundary
 RATED = (50.0, 5.0)
+MASTER_ID = 100
+MASTER_HEARTBEAT_S = 0.05
 COUNTS = (128000, 163840)  # q = (45, 90) deg with the default encoders
 
 Frames = list[tuple[int, bytes]]
@@ -108,16 +110,21 @@ class ScriptedBus(can.BusABC):
         return rpdos_in(self.sent, self.drives)
 
 
-def run_loop(tmp_path: Path, script: Script | None = None, **limits: Any) -> tuple[
-    LoopResult, ScriptedBus, Path
-]:  # fmt: skip
+def run_loop(
+    tmp_path: Path,
+    script: Script | None = None,
+    feedback_timeout_s: float = 0.01,
+    heartbeat_timeout_s: float = HEARTBEAT_TIMEOUT_S,
+    **limits: Any,
+) -> tuple[LoopResult, ScriptedBus, Path]:
     cfg = load_config(None, [f"limits.{k}={v}" for k, v in limits.items()])
     bus = ScriptedBus(script)
     field = build_field(cfg)
     settings = LoopSettings(
-        period_s=PERIOD, cycles=CYCLES, lockstep=True, feedback_timeout_s=0.01, spin_s=0.0,
-        master_node_id=100, heartbeat_period_s=0.05, status_interval_s=1.0, shutdown_cycles=5,
-        max_missed_cycles=MAX_MISSED, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S,
+        period_s=PERIOD, cycles=CYCLES, lockstep=True, feedback_timeout_s=feedback_timeout_s,
+        spin_s=0.0, master_node_id=MASTER_ID, heartbeat_period_s=MASTER_HEARTBEAT_S,
+        status_interval_s=1.0, shutdown_cycles=5, max_missed_cycles=MAX_MISSED,
+        heartbeat_timeout_s=heartbeat_timeout_s,
         max_malformed_cycles=MAX_MALFORMED,
     )  # fmt: skip
     infos = [
@@ -312,3 +319,21 @@ def test_a_safety_breach_sends_no_torque_from_its_cycle_on(tmp_path: Path) -> No
     samples = read_samples(path)
     assert list(samples["cycle"]) == [0]
     assert (samples["tau1"][0], samples["tau2"][0]) == (0.0, 0.0)
+
+
+def test_the_service_heartbeat_goes_on_while_the_loop_waits(tmp_path: Path) -> None:
+    """A lockstep loop may wait long for a TPDO (here 1 s, 20 heartbeat periods): its
+    heartbeat must not pause, or the drives would stop for a master that is only waiting."""
+    # The scripted drives beat every 40 cycles, not on the clock: they must not time out here.
+    result, bus, _ = run_loop(
+        tmp_path, drop_tpdo(1, range(30, 31)), feedback_timeout_s=1.0, heartbeat_timeout_s=10.0
+    )
+    assert result.outcome == "completed"
+    sync = -1
+    beats_in_wait = 0
+    for msg in bus.sent:
+        if msg.arbitration_id == p.SYNC_ID:
+            sync += 1
+        elif msg.arbitration_id == p.HEARTBEAT_BASE + MASTER_ID and sync == 30:
+            beats_in_wait += 1
+    assert beats_in_wait == round(1.0 / MASTER_HEARTBEAT_S)

@@ -166,6 +166,7 @@ class CyclicLoop:
         self._heartbeat_seen: dict[int, float] = {}  # node id -> the loop's clock at its last one
         self._malformed_seen = False  # a malformed frame arrived in this cycle
         self.heard_after_stop: set[int] = set()  # drives whose TPDO came during shut_down
+        self._next_heartbeat = 0.0  # the loop's clock when its own heartbeat is next due
         self._sync = frame(p.SYNC_ID)
         self._heartbeat = frame(
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
@@ -197,8 +198,13 @@ class CyclicLoop:
         recv = self.bus.recv
         clock = self.clock
         while missing:
-            left = until - clock()
-            msg = recv(left if left > 0.0 else 0.0)
+            now = clock()
+            if now >= self._next_heartbeat:
+                self._beat(now)
+            # The wait stops for the heartbeat: a long one (lockstep) must not silence it, or
+            # the drives' consumers would take a patient master for a dead one.
+            wait = min(until, self._next_heartbeat) - now
+            msg = recv(wait if wait > 0.0 else 0.0)
             if msg is None:
                 if clock() >= until:
                     return got
@@ -218,6 +224,11 @@ class CyclicLoop:
             else:
                 self._other_frame(cob, msg)
         return got
+
+    def _beat(self, now: float) -> None:
+        """The service's heartbeat, every heartbeat_period_s while the loop runs or waits."""
+        self.bus.send(self._heartbeat)
+        self._next_heartbeat = now + self.s.heartbeat_period_s
 
     def _drain(self) -> None:
         """Take what arrived since the last cycle: late TPDOs of a missed cycle are stale and
@@ -293,7 +304,6 @@ class CyclicLoop:
         timing = self.timing
         rated = [d.rated_torque_nm for d in self.drives]
         field_error = self.field.contour_error
-        next_heartbeat = 0.0
         next_status = 0.0
         missed = 0  # consecutive cycles without complete feedback from the drives
         after_miss = False  # the previous cycle's feedback was missing
@@ -345,9 +355,8 @@ class CyclicLoop:
                 if s.lockstep:
                     deadline = t_sync
                 lateness = t_sync - deadline
-                if t_sync >= next_heartbeat:
-                    self.bus.send(self._heartbeat)
-                    next_heartbeat = t_sync + s.heartbeat_period_s
+                if t_sync >= self._next_heartbeat:
+                    self._beat(t_sync)
                 try:
                     frames = self._collect(cycle, deadline + s.feedback_timeout_s)
                 except FeedbackMissing as miss:
