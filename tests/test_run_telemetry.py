@@ -15,7 +15,7 @@ import zenoh
 
 from tests.conftest import CONFIGS
 from tests.test_telemetry import free_port
-from vfc_hil.config import Config, load_config
+from vfc_hil.config import Config, load_config, with_injection
 from vfc_hil.samplelog import COLUMNS, SampleLog, read_samples
 from vfc_hil.service import RunOutcome, run_over_can
 from vfc_hil.telemetry import commands
@@ -150,6 +150,23 @@ def test_a_drive_fault_appears_on_events(
     sub.wait(lambda: any(e["kind"] == "fault" for e in sub.events))
     fault = next(e for e in sub.events if e["kind"] == "fault")
     assert "drive 1 sent no boot-up" in fault["message"]
+
+
+def test_a_safe_stop_is_an_event_with_its_reason_cycle_and_time(
+    tmp_path: Path, port: int, subscriber_factory: Any
+) -> None:
+    """Drive 2 faults at 0.5 s of a lockstep run: the stop event says why, at cycle 200."""
+    cfg = with_injection(config(port, "run.duration_s=1"), ["drive-fault:2@0.5"])
+    keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
+    thread, result = start_run(cfg, tmp_path, lockstep=True)
+    sub = subscriber_factory(port, keys)
+    thread.join(60)
+    r = result[0].result
+    assert (r.outcome, r.stop_cycle) == ("stopped", 200)
+    sub.wait(lambda: any(e["kind"] == "stop" for e in sub.events))
+    stop = next(e for e in sub.events if e["kind"] == "stop")
+    assert stop["message"] == r.stop_reason == "drive 2: EMCY 0x5000 (error register 0x01)"
+    assert (stop["cycle"], stop["t"]) == (200, pytest.approx(0.5))
 
 
 def test_vfc_hil_stop_stops_a_real_time_run_within_two_periods(

@@ -225,8 +225,9 @@ def run_over_can(
                 reaction = result.stopped_at - requested
             if telemetry is not None:
                 kind = "state" if result.outcome == "completed" else "stop"
+                cycle = result.cycles if result.stop_cycle is None else result.stop_cycle
                 telemetry.event(
-                    kind, result.stop_reason or "completed", t=result.stop_t, cycle=result.cycles
+                    kind, result.stop_reason or "completed", t=result.stop_t, cycle=cycle
                 )
                 telemetry.update_status(state=result.outcome)
     finally:
