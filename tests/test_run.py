@@ -187,6 +187,31 @@ def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
     assert len(cycles) == 400 - r.timing.skipped_cycles - lost
 
 
+def test_a_late_sync_is_not_followed_by_one_a_fraction_of_a_period_later(tmp_path: Path) -> None:
+    """Stalls of 1.6 periods: each next SYNC leaves late, nearly on the deadline after it, which
+    is skipped, so that no two SYNCs (and no two samples) are less than half a period apart."""
+    from vfc_hil.config import load_config
+    from vfc_hil.samplelog import SampleLog
+    from vfc_hil.service import run_over_can
+
+    cfg = load_config(CONFIGS / "arm.yaml", [f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}",
+                                             "run.duration_s=1", "run.steady_state_from_s=0.5",
+                                             "loop.status_interval_s=0.1",
+                                             "zenoh.enabled=false", TOLERANT])  # fmt: skip
+    period = cfg.loop.period_s
+
+    def stall(t: float, *_: object) -> None:
+        time.sleep(1.6 * period)
+
+    with SampleLog(tmp_path / "samples.csv", 100) as log:
+        outcome = run_over_can(cfg, log, lockstep=False, status=stall)
+    r = outcome.result
+    assert r.outcome == "completed"
+    assert r.timing.skipped_cycles >= 5  # about one per stall (every 0.1 s)
+    t = read_samples(tmp_path / "samples.csv")["t"]
+    assert np.min(np.diff(t)) >= 0.5 * period
+
+
 def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:
     """SIGTERM mid-run: quick stop and disable, exit 130, the summary says why, no sample lost."""
     import signal

@@ -68,6 +68,10 @@ def _positive_definite(m: Mat2) -> str | None:
     return None
 
 
+def _below_one(v: float) -> str | None:
+    return None if 0.0 <= v < 1.0 else "must be in [0, 1)"
+
+
 def _non_negative_all(v: tuple[int, ...]) -> str | None:
     return None if all(x >= 0 for x in v) else "must be >= 0"
 
@@ -156,6 +160,7 @@ class LoopConfig:
     max_malformed_cycles: int = field(metadata=checks(_non_negative))
     spin_s: float = field(metadata=checks(_non_negative))
     sync_send_tolerance_s: float = field(metadata=checks(_positive))
+    min_sync_gap_periods: float = field(metadata=checks(_below_one))
     realtime_priority: int = field(metadata=checks(_priority))
     cpu_affinity: tuple[int, ...] = field(metadata=checks(_non_negative_all))
     gc: Literal["default", "freeze", "disable"]
@@ -236,10 +241,6 @@ def _ranges(v: tuple[Pair, Pair]) -> str | None:
         if not low < high:
             return f"each range is [min, max] with min < max, got [{low:g}, {high:g}]"
     return None
-
-
-def _below_one(v: float) -> str | None:
-    return None if 0.0 <= v < 1.0 else "must be in [0, 1)"
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,8 @@ loop:
                              # preempted) has no well-known time: that cycle gives no sample (a
                              # fifth of T: a velocity off by at most 20 % in one sample, and
                              # never the spike of a stall of milliseconds)
+  min_sync_gap_periods: 0.5  # realtime: after a late SYNC, a deadline nearer it than this many
+                             # periods is skipped (no SYNC burst; the Euler interval stays >= T/2)
   realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
   cpu_affinity: []           # CPUs to pin the service to, e.g. [1]; [] leaves it free
   gc: freeze                 # default | freeze (collect and freeze the heap before the loop, and

@@ -128,6 +128,7 @@ class LoopSettings:
     heartbeat_timeout_s: float  # a drive's heartbeat silent this long stops the run
     max_malformed_cycles: int
     sync_send_tolerance_s: float = math.inf  # real time: see `_cycles`
+    min_sync_gap_s: float = 0.0  # real time: a deadline nearer the last SYNC is skipped
 
 
 class CyclicLoop:
@@ -310,6 +311,7 @@ class CyclicLoop:
         malformed = 0  # consecutive cycles in which a drive sent a malformed frame
         gap = 1  # periods since the last sample the controller saw (lockstep)
         last_sample_sync: float | None = None  # real time: when that sample's SYNC left
+        last_sync: float | None = None  # real time: when the last SYNC left
         safety = self.safety
         self._heartbeat_seen = {d.node_id: t0 for d in self.drives}  # heard during start-up
         cycle = -1
@@ -344,9 +346,23 @@ class CyclicLoop:
                         gap += behind
                         cycle += behind
                         deadline = t0 + cycle * period
+                    if (
+                        last_sync is not None
+                        and deadline - last_sync < s.min_sync_gap_s
+                        and cycle + 1 < s.cycles
+                    ):
+                        # The last SYNC left late, nearly on this deadline: skip it rather than
+                        # send two SYNCs a fraction of a period apart, an interval too short
+                        # for an Euler velocity that any timing error would not swamp.
+                        timing.deadline_misses += 1
+                        timing.skipped_cycles += 1
+                        gap += 1
+                        cycle += 1
+                        deadline += period
                     self._wait_until(deadline)
                 t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
                 self.bus.send(self._sync)
+                last_sync = t_sync
                 # The drives latch their encoders when the SYNC reaches the bus, somewhere in
                 # this send. If it took long (the thread was preempted), that instant is not
                 # known well enough for the Euler velocity over the SYNC interval: the sample

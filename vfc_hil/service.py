@@ -209,6 +209,7 @@ def run_over_can(
                 heartbeat_timeout_s=cfg.drives.heartbeat_timeout_ms / 1000.0,
                 max_malformed_cycles=cfg.loop.max_malformed_cycles,
                 sync_send_tolerance_s=cfg.loop.sync_send_tolerance_s,
+                min_sync_gap_s=cfg.loop.min_sync_gap_periods * cfg.loop.period_s,
             )
             loop = CyclicLoop(
                 bus, settings, controller, field, infos, log, status=status, telemetry=telemetry,
