@@ -337,3 +337,21 @@ def test_the_service_heartbeat_goes_on_while_the_loop_waits(tmp_path: Path) -> N
         elif msg.arbitration_id == p.HEARTBEAT_BASE + MASTER_ID and sync == 30:
             beats_in_wait += 1
     assert beats_in_wait == round(1.0 / MASTER_HEARTBEAT_S)
+
+
+def test_a_statusword_of_no_402_state_is_a_safe_stop(tmp_path: Path) -> None:
+    """Found by fuzzing: 0x0001 matches no CiA 402 state; it used to raise out of the loop."""
+
+    def nonsense(cycle: int, frames: Frames) -> Frames:
+        if cycle == 7:
+            return [
+                (c, p.encode_tpdo(0x0001, COUNTS[0], 0)) if c == p.TPDO1_BASE + 1 else (c, d)
+                for c, d in frames
+            ]
+        return frames
+
+    result, bus, _ = run_loop(tmp_path, nonsense)
+    assert_safe_stop(
+        result, bus, 7,
+        "drive 1 left operation enabled: 'no CiA 402 state' (statusword 0x0001) at cycle 7",
+    )  # fmt: skip

@@ -393,10 +393,11 @@ class CyclicLoop:
                 for i, (sw, pos, _) in enumerate(frames):
                     self.statuswords[self.drives[i].node_id] = sw
                     if sw & ENABLED_MASK != ENABLED_VALUE:
-                        state = p.decode_state(sw)
+                        state = _state(sw)
                         raise LoopStop(
                             f"drive {self.drives[i].node_id} left operation enabled: "
-                            f"'{state.value}' (statusword 0x{sw:04X}) at cycle {cycle}"
+                            f"'{state.value if state else 'no CiA 402 state'}' "
+                            f"(statusword 0x{sw:04X}) at cycle {cycle}"
                         )
                     counts.append(self._unwrap[i](pos))
                 # A TPDO carries no cycle counter: after a miss, a late answer to the missed SYNC
@@ -518,9 +519,17 @@ class CyclicLoop:
                         self.heard_after_stop.add(d.node_id)
                 if None in got:
                     break
-                states = {p.decode_state(sw) for sw in self.statuswords.values()}
+                states = {_state(sw) for sw in self.statuswords.values()}
                 if controlword == QUICK_STOP and p.State.OPERATION_ENABLED not in states:
                     break
                 if states <= {p.State.SWITCH_ON_DISABLED, p.State.FAULT}:
                     break
                 self._send_rpdos(controlword, zero)
+
+
+def _state(statusword: int) -> p.State | None:
+    """The 402 state a statusword shows; None for a pattern that is none (a faulty drive's)."""
+    try:
+        return p.decode_state(statusword)
+    except ValueError:
+        return None
