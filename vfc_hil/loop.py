@@ -358,7 +358,7 @@ class CyclicLoop:
                         timing.skipped_cycles += 1
                         gap += 1
                         cycle += 1
-                        deadline += period
+                        deadline = t0 + cycle * period
                     self._wait_until(deadline)
                 t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
                 self.bus.send(self._sync)
