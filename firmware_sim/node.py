@@ -91,6 +91,9 @@ THREAD_JOIN_TIMEOUT_S: Final = 2.0  # stop() waits at most this long for the wat
 # Realtime: a longer gap between two SYNCs (a stalled master) is integrated as this long, so one
 # late SYNC cannot stall the receive thread in a very long integration.
 MAX_REALTIME_STEP_S: Final = 1.0
+# A SYNC stamped further from this host's clock than this is stamped in another time base (an
+# adapter's own clock): the synchronous window cannot be measured, and is not applied.
+FOREIGN_STAMP_S: Final = 1.0
 MS_PER_S: Final = 1000.0
 ENCODER_MOTOR_REVOLUTIONS: Final = 1  # 0x608F sub 2: the encoder counts per joint revolution
 SUB_ENCODER_INCREMENTS: Final = 1  # 0x608F sub-indices
@@ -208,6 +211,7 @@ class SimulatedArm:
         self._clock = clock
         sim = cfg.simulator
         self._schedule = FaultSchedule(sim.inject, cfg.drives.node_ids)
+        self._sync_window_s = sim.sync_window_periods * cfg.loop.period_s
         # In lockstep the service may leave loop.lockstep_timeout_s between two SYNCs while it
         # waits for a TPDO: a pause it makes on purpose, on top of which the watchdog counts.
         self._sync_timeout_s = sim.sync_timeout_ms / MS_PER_S + (
@@ -227,6 +231,7 @@ class SimulatedArm:
             "ignored_pdo": 0,  # RPDOs outside NMT OPERATIONAL
             "heartbeat_lost": 0,  # consumer timeouts
             "sync_lost": 0,  # SYNC watchdog timeouts
+            "outside_sync_window": 0,  # TPDOs not sent: this thread handled their SYNC too late
             "over_torque": 0,  # drives faulted on a target torque beyond their limit
             "send_errors": 0,  # frames the bus refused
             "errors": 0,  # exceptions in a handler (each faults the drives)
@@ -426,6 +431,11 @@ class SimulatedArm:
             self.stats["malformed"] += 1
             return
         heard_s = time.perf_counter()
+        # CiA 301 0x1007: a synchronous PDO that cannot leave inside the synchronous window
+        # after its SYNC is not sent. A real drive answers in microseconds; this thread may be
+        # scheduled a period late, and its answer would then pass for the next SYNC's.
+        lag = time.time() - timestamp
+        in_window = not (self._clock == "realtime" and self._sync_window_s < lag < FOREIGN_STAMP_S)
         frames: Frames = []
         late: Frames = []  # delayed TPDOs
         with self._lock:
@@ -457,6 +467,9 @@ class SimulatedArm:
                 self._disarm_if_idle(end)
             for end in cyclic:
                 if FaultKind.DROPPED_TPDO in end.faults:
+                    continue
+                if not in_window and FaultKind.DELAYED_TPDO not in end.faults:
+                    self.stats["outside_sync_window"] += 1
                     continue
                 drive = end.drive
                 position = to_int32(counts[end.joint] + end.position_offset)

@@ -366,3 +366,20 @@ def test_over_torque_faults_the_drive_at_its_sync(make_fault_rig: FaultRigFactor
     assert r.rig.arm.plant.applied_torque[0] == 0.0
     assert [sw for sw, _, _ in tpdos(r.rig, b)] == [ENABLED] * 3
     assert r.rig.arm.stats["over_torque"] == 1
+
+
+def test_a_sync_handled_after_its_window_gets_no_tpdo(make_fault_rig: FaultRigFactory) -> None:
+    """Real time: a SYNC this thread only gets to a period after it was sent (the machine was
+    busy) is not answered, as a drive honours its synchronous window (0x1007); the next is."""
+    r = make_fault_rig(overrides=("loop.clock=realtime",))
+    a, b = r.ids
+    r.prepare(a, b)
+    r.syncs(3, watch=b)
+    before = {n: len(r.rig.rec.of(c.TPDO1_BASE + n)) for n in r.ids}
+    window_s = PERIOD_S  # simulator.sync_window_periods: 1
+    r.rig.arm.network.notify(c.SYNC_ID, bytearray(), time.time() - 2 * window_s)
+    r.barrier(a)
+    assert {n: len(r.rig.rec.of(c.TPDO1_BASE + n)) for n in r.ids} == before
+    assert r.rig.arm.stats["outside_sync_window"] == 2
+    r.syncs(1, watch=b)  # a SYNC handled at once is answered again
+    assert len(r.rig.rec.of(c.TPDO1_BASE + a)) == before[a] + 1

@@ -203,6 +203,7 @@ class SimulatorConfig:
     encoder_glitch_counts: int = field(metadata=checks(_int32))
     sync_timeout_ms: int = field(metadata=checks(_positive))
     fault_torque_permille: IntPair = field(metadata=checks(_permille_limits))
+    sync_window_periods: float = field(metadata=checks(_positive))
 
 
 def _loopback_endpoints(v: tuple[str, ...]) -> str | None:

@@ -93,6 +93,9 @@ simulator:
                              # heartbeat loss (0x6007, master.abort_connection_option), EMCY 0x8240;
                              # with the lockstep clock, loop.lockstep_timeout_s longer (the service
                              # may wait that long for a TPDO before its next SYNC)
+  sync_window_periods: 1      # 0x1007 synchronous window, in periods (realtime clock): a TPDO
+                             # that cannot leave this soon after its SYNC is not sent, as on a
+                             # real drive, rather than arrive after the next SYNC
   fault_torque_permille: [3200, 3200]  # a target torque beyond this, per mille of the rated torque,
                              # faults the drive (EMCY 0x8311); above the service's saturation
                              # (limits.torque_nm over drives.rated_torque_nm: 3000 per mille)
