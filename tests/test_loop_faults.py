@@ -355,3 +355,22 @@ def test_a_statusword_of_no_402_state_is_a_safe_stop(tmp_path: Path) -> None:
         result, bus, 7,
         "drive 1 left operation enabled: 'no CiA 402 state' (statusword 0x0001) at cycle 7",
     )  # fmt: skip
+
+
+def test_more_faults_during_the_stop_do_not_cut_it_short(tmp_path: Path) -> None:
+    """Drive 2 sends EMCY at cycle 33, and drive 1 sends one with every answer after it (its
+    SYNC watchdog, say): the stop still waits for both drives to confirm it."""
+
+    def emcys(cycle: int, frames: Frames) -> Frames:
+        if cycle == 33:
+            return [(p.EMCY_BASE + 2, p.Emergency(0x2310, 0x03).encode()), *frames]
+        if cycle > 33:
+            return [(p.EMCY_BASE + 1, p.Emergency(p.EMCY_SYNC_LOST, 0x11).encode()), *frames]
+        return frames
+
+    result, bus, _ = run_loop(tmp_path, emcys)
+    assert_safe_stop(result, bus, 33, "drive 2: EMCY 0x2310 (error register 0x03)")
+    assert result.heard_after_stop == {1, 2}
+    assert {p.decode_state(sw) for sw in result.statuswords.values()} == {
+        p.State.SWITCH_ON_DISABLED
+    }

@@ -30,7 +30,10 @@ MAX_MISSED = 4  # loop.max_missed_cycles of the defaults
 SHORT = ("--duration", "1", "--set", "run.steady_state_from_s=0")
 # A lockstep loop waits this long for a TPDO (not the default 1 s, a stalled process): the
 # drives' own SYNC watchdog (simulator.sync_timeout_ms, 100 ms) must not fire first.
-QUICK_TIMEOUT = ("--set", "loop.lockstep_timeout_s=0.01")
+# 20 ms: a stall of the VM shorter than that is no spurious miss, and five misses (100 ms) come
+# well before a silent drive's heartbeat is seen missing (drives.heartbeat_timeout_ms, 300 ms,
+# less one heartbeat period at most).
+QUICK_TIMEOUT = ("--set", "loop.lockstep_timeout_s=0.02")
 
 
 def run_faulty(
@@ -160,7 +163,7 @@ def test_an_isolated_lost_tpdo_is_tolerated_counted_and_reported(
 ) -> None:
     """Four cycles without drive 2's TPDO (a delay shorter than the tolerated run), then its
     TPDOs come again: the run completes, and the misses are in summary.json."""
-    delay = ("--set", "simulator.tpdo_delay_s=0.025")  # 2.5 cycles of 10 ms: late, not lost
+    delay = ("--set", "simulator.tpdo_delay_s=0.05")  # 2.5 cycles of 20 ms: late, not lost
     s, _ = run_faulty(
         tmp_path, *SHORT, *QUICK_TIMEOUT, *delay, "--inject", "delayed-tpdo:2" + FAULT_AT,
         "--set", "loop.max_missed_cycles=1000", expect=0,

@@ -18,6 +18,7 @@ the safety limits, a remote stop, SIGINT and SIGTERM stop the run at once.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -192,8 +193,12 @@ class CyclicLoop:
             raise FeedbackMissing(f"no TPDO from drive {names} at cycle {cycle}")
         return got  # type: ignore[return-value]
 
-    def _collect_some(self, until: float) -> list[tuple[int, int, int] | None]:
-        """The TPDOs that arrive by `until`, None for each drive whose did not."""
+    def _collect_some(
+        self, until: float, stopping: bool = False
+    ) -> list[tuple[int, int, int] | None]:
+        """The TPDOs that arrive by `until`, None for each drive whose did not. While stopping,
+        another fault (an EMCY, a heartbeat) is already being handled: it does not cut the
+        wait short, or the healthy drives' stop would go unconfirmed."""
         got: list[tuple[int, int, int] | None] = [None] * len(self.drives)
         missing = len(self.drives)
         recv = self.bus.recv
@@ -222,6 +227,9 @@ class CyclicLoop:
                 if got[i] is None:
                     missing -= 1
                 got[i] = frame
+            elif stopping:
+                with contextlib.suppress(LoopStop):
+                    self._other_frame(cob, msg)
             else:
                 self._other_frame(cob, msg)
         return got
@@ -509,10 +517,8 @@ class CyclicLoop:
             self._send_rpdos(controlword, zero)
             for _ in range(self.s.shutdown_cycles):
                 self.bus.send(self._sync)
-                try:
-                    got = self._collect_some(self.clock() + max(period, self.s.feedback_timeout_s))
-                except LoopStop:  # an EMCY or a heartbeat while stopping: go on stopping
-                    break
+                until = self.clock() + max(period, self.s.feedback_timeout_s)
+                got = self._collect_some(until, stopping=True)
                 for d, tpdo in zip(self.drives, got, strict=True):
                     if tpdo is not None:
                         self.statuswords[d.node_id] = tpdo[0]
