@@ -219,14 +219,14 @@ class CyclicLoop:
             i = self._tpdo_index.get(cob)
             if i is not None:
                 try:
-                    frame = p.decode_tpdo(msg.data)
+                    tpdo = p.decode_tpdo(msg.data)
                 except ValueError:
                     self.frames.malformed += 1  # as if it had not come
                     self._malformed_seen = True
                     continue
                 if got[i] is None:
                     missing -= 1
-                got[i] = frame
+                got[i] = tpdo
             elif stopping:
                 with contextlib.suppress(LoopStop):
                     self._other_frame(cob, msg)
@@ -241,7 +241,9 @@ class CyclicLoop:
 
     def _drain(self) -> None:
         """Take what arrived since the last cycle: late TPDOs of a missed cycle are stale and
-        dropped, EMCY and heartbeats are handled, so that every TPDO after SYNC is fresh."""
+        dropped, EMCY and heartbeats are handled. (A TPDO later than the next SYNC could not be
+        told from a fresh one: drives answer within their synchronous window, and the cycle
+        after a miss gives no sample.)"""
         recv = self.bus.recv
         while (msg := recv(0.0)) is not None:
             cob = msg.arbitration_id
