@@ -98,8 +98,13 @@ def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
     a = read_samples(Path(s["_run_dir"]) / "samples.csv")
     b = read_samples(offline / "samples.csv")
     at = a["cycle"].astype(int)
-    assert np.max(np.abs(a["e_c"] - b["e_c"][at])) < 5e-4
-    assert np.max(np.abs(a["tau1"] - b["tau1"][at])) < 3.0
+    # On a quiet machine the run stays within 0.3 mm and 2 N m of the offline one; jitter of
+    # milliseconds (a busy machine) samples the arm at other instants, which makes another
+    # discrete system: up to 1 mm measured. A cycle without a control update holds the torque
+    # a period longer, which the offline run never does: allowed 0.03 mm each. The torques,
+    # stepping fast in the first second, differ more at other instants (up to 5.4 N m seen).
+    assert np.max(np.abs(a["e_c"] - b["e_c"][at])) < 1.5e-3 + 3e-5 * lost
+    assert np.max(np.abs(a["tau1"] - b["tau1"][at])) < 8.0 + 0.05 * lost
 
 
 def test_can_log_records_every_frame(tmp_path: Path) -> None:
