@@ -14,14 +14,13 @@ import signal
 import sys
 import threading
 from collections.abc import Iterator, Sequence
-from pathlib import Path
 from types import FrameType
 from typing import Any, Final
 
 import can
 
+from vfc_hil.cliargs import add_config_arguments, add_inject_argument
 from vfc_hil.config import Clock, Config, ConfigError, load_config, with_injection
-from vfc_hil.injection import FAULT_NAMES, SYNTAX
 
 from .node import SimulatedArm
 
@@ -39,13 +38,11 @@ def _parser() -> argparse.ArgumentParser:
         "SIGTERM. Start it before `vfc-hil run` with `simulator.embedded: false`.",
         epilog="Exit codes: 0 stopped by a signal, 2 usage, configuration or bus error.",
     )
-    p.add_argument(
-        "--config",
-        "-c",
-        metavar="FILE",
-        type=Path,
-        help="YAML configuration laid over the packaged defaults (default: the defaults alone); "
-        "the sections used are bus, drives, plant, arm and loop",
+    add_config_arguments(
+        p,
+        default="the defaults alone; the sections used are bus, drives, plant, arm, loop and "
+        "simulator",
+        set_example="--set bus.channel=vcan0",
     )
     p.add_argument(
         "--lockstep",
@@ -53,23 +50,7 @@ def _parser() -> argparse.ArgumentParser:
         help="advance the arm exactly loop.period_s per SYNC (deterministic) instead of by the "
         "wall-clock time between SYNCs; default: loop.clock of the configuration",
     )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        metavar="KEY.PATH=VALUE",
-        action="append",
-        default=[],
-        help="override one configuration key, e.g. --set bus.channel=vcan0; repeatable",
-    )
-    p.add_argument(
-        "--inject",
-        metavar=SYNTAX,
-        action="append",
-        default=[],
-        help=f"inject a fault from SECONDS of the arm's own time on, into drive NODE (default: "
-        f"every drive), after those of simulator.inject; repeatable. FAULT is one of "
-        f"{FAULT_NAMES}; e.g. --inject drive-fault:2@1.5",
-    )
+    add_inject_argument(p, into="the drives")
     return p
 
 

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
+from .cliargs import add_config_arguments, add_inject_argument
 from .config import CONTROLLER_KINDS, Config, ConfigError, load_config
 from .rundir import RunDirError
 
@@ -38,22 +39,10 @@ class UsageError(Exception):
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--config",
-        "-c",
-        metavar="FILE",
-        type=Path,
-        help="YAML configuration laid over the packaged defaults (default: the defaults alone, "
-        "which are the paper's experiment)",
-    )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        metavar="KEY.PATH=VALUE",
-        action="append",
-        default=[],
-        help="override one configuration key, e.g. --set controller.kind=two_loop "
-        "--set plant.initial_q_deg=[40,95]; repeatable",
+    add_config_arguments(
+        p,
+        default="the defaults alone, which are the paper's experiment",
+        set_example="--set controller.kind=two_loop --set plant.initial_q_deg=[40,95]",
     )
 
 
@@ -146,18 +135,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--no-telemetry", action="store_true", help="publish nothing over Zenoh (zenoh.enabled)"
     )
-    from .injection import FAULT_NAMES, SYNTAX
-
-    run.add_argument(
-        "--inject",
-        metavar=SYNTAX,
-        action="append",
-        default=[],
-        help=f"inject a fault into the embedded simulated arm from SECONDS of its own time on, "
-        f"into drive NODE (default: every drive), after those of simulator.inject; repeatable. "
-        f"FAULT is one of {FAULT_NAMES}; e.g. --inject drive-fault:2@1.5 (a firmware-sim "
-        f"process takes --inject itself)",
-    )
+    firmware_sim_note = " (a firmware-sim process takes --inject itself)"
+    add_inject_argument(run, into="the embedded simulated arm", note=firmware_sim_note)
     _add_zenoh_args(run)
 
     for name, help_, desc in (
