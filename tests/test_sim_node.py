@@ -18,6 +18,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from unittest import mock
 from uuid import uuid4
 
 import can
@@ -110,8 +111,9 @@ class Rig:
 RigFactory = Callable[..., Rig]
 
 
-def build_rig(cfg: Config, channel: str) -> Rig:
-    """An arm (clock: cfg.loop.clock) and a canopen master on `channel`, the arm not started."""
+def build_rig(cfg: Config, channel: str, inline: bool = False) -> Rig:
+    """An arm (clock: cfg.loop.clock) and a canopen master on `channel`, the arm not started;
+    `inline`: the arm handles frames on the sender's thread, as embedded in the service."""
     sim_bus = can.Bus(interface="virtual", channel=channel)
     bus = can.Bus(interface="virtual", channel=channel)
     network = canopen.Network(bus)
@@ -124,7 +126,7 @@ def build_rig(cfg: Config, channel: str) -> Rig:
         node = network.add_node(node_id, str(EDS_PATH))
         node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT_S
         nodes[node_id] = node
-    arm = SimulatedArm(cfg, sim_bus, cfg.loop.clock)
+    arm = SimulatedArm(cfg, sim_bus, cfg.loop.clock, inline=inline)
     return Rig(cfg, arm, network, bus, sim_bus, rec, nodes)
 
 
@@ -136,14 +138,15 @@ def start_rig(rig: Rig) -> Rig:
     return rig
 
 
-@pytest.fixture
-def make_rig() -> Iterator[RigFactory]:
-    """Build a started arm and a canopen master on a fresh virtual channel; stop both after."""
+@pytest.fixture(params=["thread", "inline"])
+def make_rig(request: pytest.FixtureRequest) -> Iterator[RigFactory]:
+    """Build a started arm and a canopen master on a fresh virtual channel; stop both after.
+    Each test runs with the arm on its receive thread (firmware-sim) and inline (embedded)."""
     made: list[Rig] = []
 
     def make(clock: str = "lockstep", overrides: tuple[str, ...] = ()) -> Rig:
         cfg = load_config(None, [f"loop.clock={clock}", *overrides])
-        rig = build_rig(cfg, f"vfc-hil-test-{uuid4()}")
+        rig = build_rig(cfg, f"vfc-hil-test-{uuid4()}", inline=request.param == "inline")
         made.append(rig)
         return start_rig(rig)
 
@@ -542,6 +545,59 @@ def test_stop_is_idempotent_and_releases_everything(make_rig: RigFactory) -> Non
     assert not any("firmware-sim" in name for name in names)
     with pytest.raises(RuntimeError):
         rig.arm.start()
+
+
+def test_inline_arm_answers_before_the_sync_send_returns() -> None:
+    channel = f"vfc-hil-test-{uuid4()}"
+    rig = build_rig(load_config(None, ["loop.clock=lockstep"]), channel, inline=True)
+    sniffer = can.Bus(interface="virtual", channel=channel)  # joins before the arm starts
+    try:
+        start_rig(rig)
+        a, b = rig.ids
+        rig.start_nmt()
+        while sniffer.recv(0.0) is not None:
+            pass
+        rig.sync()
+        cyclic = {c.SYNC_ID, c.TPDO1_BASE + a, c.TPDO1_BASE + b}
+        heard = []
+        while (msg := sniffer.recv(0.0)) is not None:  # no wait: all there when send returned
+            if msg.arbitration_id in cyclic:
+                heard.append(msg.arbitration_id)
+        assert heard == [c.SYNC_ID, c.TPDO1_BASE + a, c.TPDO1_BASE + b]
+        # No receive thread of its own: canopen's would be named after the arm's bus.
+        assert not any("firmware-sim" in t.name and "notifier" in t.name
+                       for t in threading.enumerate())  # fmt: skip
+    finally:
+        rig.arm.stop()
+        rig.network.disconnect()
+        sniffer.shutdown()
+
+
+def test_inline_arm_never_raises_into_the_sender(monkeypatch: pytest.MonkeyPatch) -> None:
+    rig = build_rig(load_config(None, ["loop.clock=lockstep"]), f"vfc-hil-test-{uuid4()}", True)
+    try:
+        start_rig(rig)
+        rig.start_nmt()
+
+        def broken(can_id: int, data: bytearray, timestamp: float) -> None:
+            raise RuntimeError("a bug in canopen's handling")
+
+        monkeypatch.setattr(rig.arm.network, "notify", broken)
+        rig.sync()  # returns: the bug faults the drives instead
+        for node_id in rig.ids:
+            emcy = rig.rec.wait_count(c.EMCY_BASE + node_id, 1)[0]
+            assert bytes(emcy.data) == bytes.fromhex("0010010000000000")  # 0x1000 generic
+            assert rig.arm.drives[node_id].state is c.State.FAULT
+        assert rig.arm.stats["errors"] == 1
+    finally:
+        rig.arm.stop()
+        rig.network.disconnect()
+
+
+def test_inline_needs_a_virtual_bus() -> None:
+    socketcan_like = mock.Mock(spec=can.BusABC)
+    with pytest.raises(ValueError, match="virtual bus"):
+        SimulatedArm(load_config(None, []), socketcan_like, "lockstep", inline=True)
 
 
 # --- the command line ------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from typing import Any
 import can
 
 from .build import build_controller, build_field
-from .config import Config, ConfigError
+from .config import Clock, Config, ConfigError
 from .controllers import ControlStep
 from .drive_master import DriveError, DriveMaster
 from .histogram import DurationHistogram
@@ -112,7 +112,7 @@ def open_bus(cfg: Config) -> can.BusABC:
 
 
 @contextlib.contextmanager
-def _can_logger(cfg: Config, path: Path | None) -> Iterator[None]:
+def _can_logger(cfg: Config, path: Path | None, warnings: list[str]) -> Iterator[None]:
     """Record every frame on the bus from a bus instance of its own, off the loop's thread."""
     if path is None:
         yield
@@ -127,11 +127,19 @@ def _can_logger(cfg: Config, path: Path | None) -> Iterator[None]:
     except BusError:
         writer.stop()
         raise
-    notifier = can.Notifier(bus, [writer])
+    # The bound method, not the writer: Notifier.stop() would close a listener that has `stop`,
+    # before what its thread had not taken yet is written.
+    notifier = can.Notifier(bus, [writer.on_message_received])
     try:
         yield
     finally:
         notifier.stop()
+        # A lockstep loop that never waits leaves the log's thread little time: the rest is here.
+        try:
+            while (msg := bus.recv(0.0)) is not None:
+                writer.on_message_received(msg)
+        except (OSError, ValueError) as exc:
+            warnings.append(f"the CAN log {path} is incomplete: {exc}")
         writer.stop()
         bus.shutdown()
 
@@ -143,7 +151,8 @@ def _embedded_arm(cfg: Config, lockstep: bool) -> Iterator[Any]:
         return
     from firmware_sim.node import SimulatedArm
 
-    arm = SimulatedArm(cfg, open_bus(cfg), "lockstep" if lockstep else "realtime")
+    clock: Clock = "lockstep" if lockstep else "realtime"
+    arm = SimulatedArm(cfg, open_bus(cfg), clock, inline=True)
     try:
         yield arm
     finally:
@@ -162,7 +171,7 @@ def run_over_can(
     try:
         with (
             _telemetry(cfg) as telemetry,
-            _can_logger(cfg, can_log),
+            _can_logger(cfg, can_log, warnings),
             _embedded_arm(cfg, lockstep) as arm,
         ):
             if telemetry is not None:
