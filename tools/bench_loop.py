@@ -11,7 +11,11 @@ them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (DESIGN
 Targets on a 2-core machine: at 400 Hz no deadline miss and p99 lateness under 100 us; at 1 kHz
 under 0.1 % misses; lockstep at least 10 times faster than real time.
 
-    python tools/bench_loop.py [--config configs/arm.yaml] [--duration 20] [--priority 0]
+The loop runs at SCHED_FIFO priority 50 by default, as a real-time loop is deployed (root or
+CAP_SYS_NICE; a refusal is printed, and the runs go on without it); `--priority 0` leaves the
+scheduler alone.
+
+    python tools/bench_loop.py [--config configs/arm.yaml] [--duration 20] [--priority 50]
 """
 
 from __future__ import annotations
@@ -35,6 +39,9 @@ MISS_TARGET_1K = 0.001
 LOCKSTEP_TARGET = 10.0
 MAX_SUBSTEP_S = 0.0025 / 4  # RK4 sub-step of configs/arm.yaml
 MISSES_TOLERATED = 10_000  # the benchmark counts missed cycles; it does not stop on them
+STEAL_FIELD = 7  # /proc/stat cpu line: user nice system idle iowait irq softirq steal
+WARNED: set[str] = set()  # warnings of the runs, each printed once
+DEFAULT_PRIORITY = 50  # SCHED_FIFO: above the kernel's threaded interrupts' default, below 99
 BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
 
 
@@ -45,10 +52,28 @@ def free_port() -> int:
         return port
 
 
+def cpu_ticks() -> list[int]:
+    """The machine's CPU time by kind (/proc/stat), for the steal time over a run; [] elsewhere."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return []
+
+
+def steal_percent(before: list[int], after: list[int]) -> str:
+    """The share of time the hypervisor gave the VM's CPUs to others: the noise of a VM."""
+    if len(before) <= STEAL_FIELD or len(after) <= STEAL_FIELD:
+        return "n/a"
+    delta = [b - a for a, b in zip(before, after, strict=True)]
+    return f"{100 * delta[STEAL_FIELD] / max(1, sum(delta)):.1f} %"
+
+
 def run(
     config: Path, out: Path, sets: list[str], lockstep: bool, telemetry: bool = False
 ) -> tuple[dict[str, Any], float, float]:
-    """One `vfc-hil run`; returns its summary, wall time and CPU time (user + system)."""
+    """One `vfc-hil run`; returns its summary, wall time and CPU time (user + system); the
+    summary's `_steal` is the machine's steal time over the run."""
     zenoh = (["--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"] if telemetry
              else ["--no-telemetry"])  # fmt: skip
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(config), "--out", str(out),
@@ -59,6 +84,7 @@ def run(
     if lockstep:
         argv.append("--lockstep")
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    ticks = cpu_ticks()
     t0 = time.perf_counter()
     proc = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=600)
     wall = time.perf_counter() - t0
@@ -67,6 +93,11 @@ def run(
         sys.exit(f"bench_loop: vfc-hil run failed ({proc.returncode}): {proc.stderr.strip()}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
+    summary["_steal"] = steal_percent(ticks, cpu_ticks())
+    for warning in summary.get("warnings", []):
+        if warning not in WARNED:
+            WARNED.add(warning)
+            print(f"  warning: {warning}")
     return summary, wall, cpu
 
 
@@ -74,7 +105,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", type=Path, default=Path("configs/arm.yaml"))
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of each real-time run")
-    ap.add_argument("--priority", type=int, default=0, help="SCHED_FIFO priority (0: none)")
+    ap.add_argument("--priority", type=int, default=DEFAULT_PRIORITY,
+                    help=f"SCHED_FIFO priority (default {DEFAULT_PRIORITY}; 0: none)")  # fmt: skip
     args = ap.parse_args()
     ok = True
     base = [f"run.duration_s={args.duration}", f"run.steady_state_from_s={args.duration / 2}",
@@ -113,7 +145,7 @@ def main() -> int:
                     f"misses {misses} ({100 * rate:.3f} %)  samples not used {unused} (slow SYNC "
                     f"send {t['uncertain_syncs']}, after a miss {t['resync_cycles']})  compute p50 "
                     f"{t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % of a core"
-                    f"{drops}  [{s['outcome']}]"
+                    f"{drops}  steal {s['_steal']}  [{s['outcome']}]"
                 )
             cost = compute_p50[True] - compute_p50[False]
             print(f"  {hz:5d} Hz  publisher cost in the loop: {cost:+.1f} us a cycle (compute p50)")
@@ -123,7 +155,7 @@ def main() -> int:
         ok &= speed >= LOCKSTEP_TARGET
         print(f"  lockstep  {s['duration_s']:g} s simulated in {loop_s:.2f} s of cyclic phase "
               f"({s['wall_s']:.2f} s with start-up): {speed:.1f} x real time "
-              f"(target >= {LOCKSTEP_TARGET:g} x)")  # fmt: skip
+              f"(target >= {LOCKSTEP_TARGET:g} x)  steal {s['_steal']}")  # fmt: skip
     print("all targets met" if ok else "TARGET MISSED")
     return 0 if ok else 1
 
