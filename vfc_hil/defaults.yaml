@@ -42,7 +42,8 @@ loop:
   sync_send_tolerance_s: 0.0005  # realtime: a SYNC whose send takes longer (the loop was
                              # preempted) has no well-known time: that cycle gives no sample (a
                              # fifth of T: a velocity off by at most 20 % in one sample, and
-                             # never the spike of a stall of milliseconds)
+                             # never the spike of a stall of milliseconds). The embedded arm
+                             # answers inside the send (0.1-0.2 ms): a slow answer costs a sample
   min_sync_gap_periods: 0.5  # realtime: after a late SYNC, a deadline nearer it than this many
                              # periods is skipped (no SYNC burst; the Euler interval stays >= T/2)
   realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
