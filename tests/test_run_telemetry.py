@@ -97,7 +97,9 @@ def subscriber_factory() -> Iterator[Any]:
 def test_a_subscriber_receives_every_sample_of_a_lockstep_run(
     tmp_path: Path, port: int, subscriber_factory: Any
 ) -> None:
-    cfg = config(port, "run.duration_s=2")
+    # Lockstep runs 15-20 x real time: 8 s simulated leave the subscriber time to join, and
+    # statuses every 20 ms show it the running state (the default 0.25 s could miss it).
+    cfg = config(port, "run.duration_s=8", "zenoh.status_interval_s=0.02")
     keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
     thread, result = start_run(cfg, tmp_path, lockstep=True)
     sub = subscriber_factory(port, keys)
