@@ -547,6 +547,20 @@ def test_stop_is_idempotent_and_releases_everything(make_rig: RigFactory) -> Non
         rig.arm.start()
 
 
+def is_arm_receive_thread(thread: threading.Thread) -> bool:
+    """python-can's Notifier thread on the arm's bus ('Notifier for bus "... firmware-sim ..."')."""
+    return thread.name.startswith("Notifier for bus") and "firmware-sim" in thread.name
+
+
+def test_a_receive_thread_is_recognised(
+    make_rig: RigFactory, request: pytest.FixtureRequest
+) -> None:
+    """The check the inline test relies on sees the thread where there is one."""
+    make_rig()
+    threads = any(is_arm_receive_thread(t) for t in threading.enumerate())
+    assert threads is (request.node.callspec.params["make_rig"] == "thread")
+
+
 def test_inline_arm_answers_before_the_sync_send_returns() -> None:
     channel = f"vfc-hil-test-{uuid4()}"
     rig = build_rig(load_config(None, ["loop.clock=lockstep"]), channel, inline=True)
@@ -564,9 +578,8 @@ def test_inline_arm_answers_before_the_sync_send_returns() -> None:
             if msg.arbitration_id in cyclic:
                 heard.append(msg.arbitration_id)
         assert heard == [c.SYNC_ID, c.TPDO1_BASE + a, c.TPDO1_BASE + b]
-        # No receive thread of its own: canopen's would be named after the arm's bus.
-        assert not any("firmware-sim" in t.name and "notifier" in t.name
-                       for t in threading.enumerate())  # fmt: skip
+        # No receive thread of its own: python-can's would be named after the arm's bus.
+        assert not any(is_arm_receive_thread(t) for t in threading.enumerate())
     finally:
         rig.arm.stop()
         rig.network.disconnect()

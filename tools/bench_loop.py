@@ -41,7 +41,7 @@ MAX_SUBSTEP_S = 0.0025 / 4  # RK4 sub-step of configs/arm.yaml
 MISSES_TOLERATED = 10_000  # the benchmark counts missed cycles; it does not stop on them
 STEAL_FIELD = 7  # /proc/stat cpu line: user nice system idle iowait irq softirq steal
 WARNED: set[str] = set()  # warnings of the runs, each printed once
-DEFAULT_PRIORITY = 50  # SCHED_FIFO: above the kernel's threaded interrupts' default, below 99
+DEFAULT_PRIORITY = 50  # SCHED_FIFO: the kernel's threaded interrupt handlers' level, below 99
 BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
 
 
