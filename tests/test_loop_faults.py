@@ -11,6 +11,7 @@ finds nothing), which makes the heartbeat timeout a number of cycles.
 from __future__ import annotations
 
 import math
+import signal
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -374,3 +375,31 @@ def test_more_faults_during_the_stop_do_not_cut_it_short(tmp_path: Path) -> None
     assert {p.decode_state(sw) for sw in result.statuswords.values()} == {
         p.State.SWITCH_ON_DISABLED
     }
+
+
+@pytest.mark.parametrize(
+    ("signum", "reason"),
+    [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated (SIGTERM)")],
+)
+def test_a_signal_is_acted_on_at_the_next_cycle_not_inside_a_send(
+    tmp_path: Path, signum: int, reason: str
+) -> None:
+    """A signal that comes while a frame is being sent (here: while the drives answer SYNC 70)
+    does not raise there, where it could leave a lock half taken: the answer goes out whole,
+    and the next cycle stops the run with the signal's reason, safely on the wire."""
+    answered: list[int] = []
+
+    def signal_mid_send(cycle: int, frames: Frames) -> Frames:
+        if cycle == 70:
+            signal.raise_signal(signum)
+            answered.append(cycle)  # not reached if the signal raised here
+        return frames
+
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    result, bus, path = run_loop(tmp_path, signal_mid_send)
+    assert answered == [70]
+    assert (result.outcome, result.stop_reason, result.stop_cycle) == ("interrupted", reason, 71)
+    assert_stop_rpdos(bus.rpdos(), 71, len(NODES))
+    assert {d.state for d in bus.drives.values()} == {p.State.SWITCH_ON_DISABLED}
+    samples_up_to(path, 70)
+    assert {s: signal.getsignal(s) for s in handlers} == handlers  # the run's own are undone

@@ -13,16 +13,18 @@ drive is counted and ignored (a malformed TPDO counts as a missing one), and sto
 malformed frames keep coming for more than `max_malformed_cycles` consecutive cycles; a frame
 from any other node is counted and ignored. An EMCY, a drive heartbeat silent for longer than
 its timeout or reporting another NMT state, a statusword outside OPERATION ENABLED, a breach of
-the safety limits, a remote stop, SIGINT and SIGTERM stop the run at once.
+the safety limits, a remote stop, SIGINT and SIGTERM stop the run at once (a signal at the start
+of the next cycle: while the cycles run it is noted, not raised, see `_signals_noted`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -72,6 +74,36 @@ class Terminated(KeyboardInterrupt):
 
 class FeedbackMissing(LoopStop):
     """Not every TPDO of this cycle arrived by its deadline."""
+
+
+class _NotedSignal:
+    """The first SIGINT or SIGTERM that came while the cycles ran, as the exception it means."""
+
+    def __init__(self) -> None:
+        self.pending: KeyboardInterrupt | None = None
+
+    def note(self, signum: int, frame: object) -> None:
+        if self.pending is None:
+            self.pending = Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def _signals_noted() -> Iterator[_NotedSignal]:
+    """While the cycles run, SIGINT and SIGTERM are noted, for the next cycle to act on, instead
+    of raised wherever the main thread is. Raised inside a frame's send (the embedded arm answers
+    in it) they could leave a queue's lock taken between its acquire and its `with`: the stop
+    that follows then hangs on it (seen with Ctrl-C in lockstep runs). A loop on another thread
+    is not where signals land, and installs nothing."""
+    noted = _NotedSignal()
+    if threading.current_thread() is not threading.main_thread():
+        yield noted
+        return
+    previous = {sig: signal.signal(sig, noted.note) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield noted
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 @dataclass
@@ -169,6 +201,7 @@ class CyclicLoop:
         self._malformed_seen = False  # a malformed frame arrived in this cycle
         self.heard_after_stop: set[int] = set()  # drives whose TPDO came during shut_down
         self._next_heartbeat = 0.0  # the loop's clock when its own heartbeat is next due
+        self._signal = _NotedSignal()  # replaced by the one `run` installs
         self._sync = frame(p.SYNC_ID)
         self._heartbeat = frame(
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
@@ -303,10 +336,11 @@ class CyclicLoop:
     def run(self) -> LoopResult:
         """Run every cycle, then stop the drives, whatever ended the cycles."""
         t0 = self.clock()
-        try:
-            return self._cycles(t0)
-        finally:
-            self.timing.loop_s = self.clock() - t0
+        with _signals_noted() as self._signal:
+            try:
+                return self._cycles(t0)
+            finally:
+                self.timing.loop_s = self.clock() - t0
 
     def _cycles(self, t0: float) -> LoopResult:
         s = self.s
@@ -342,6 +376,8 @@ class CyclicLoop:
                         )
                 else:
                     malformed = 0
+                if self._signal.pending is not None:
+                    raise self._signal.pending
                 if tel is not None and tel.stop_requested.is_set():
                     raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
                 if not s.lockstep:
