@@ -24,11 +24,16 @@ from vfc_hil.samplelog import read_samples
 pytestmark = pytest.mark.socketcan
 
 RUN_TIMEOUT_S = 300.0
+# Heartbeat supervision both ways, patient: user-mode Linux on a loaded host stalls for a few
+# hundred milliseconds (a clean-clone `make test` once lost a run to EMCY 0x8130 at the 200 ms
+# default). These runs prove the protocol; the SIGKILL test and the unit tests time the watchdogs.
+PATIENT = ["--set", "master.drive_consumer_timeout_ms=2000",
+           "--set", "drives.heartbeat_timeout_ms=2000"]  # fmt: skip
 
 
 def run_service(out: Path, *args: str) -> dict[str, object]:
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIG), "--lockstep",
-            "--out", str(out), "--no-figures", "--no-telemetry", *args]  # fmt: skip
+            "--out", str(out), "--no-figures", "--no-telemetry", *PATIENT, *args]  # fmt: skip
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=RUN_TIMEOUT_S, check=False)
     assert proc.returncode == 0, proc.stderr
     summary: dict[str, object] = json.loads((out / "summary.json").read_text())
