@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import time
 import uuid
 from pathlib import Path
@@ -219,7 +220,6 @@ def test_a_late_sync_is_not_followed_by_one_a_fraction_of_a_period_later(tmp_pat
 
 def test_sigterm_stops_the_drives_and_keeps_the_log(tmp_path: Path) -> None:
     """SIGTERM mid-run: quick stop and disable, exit 130, the summary says why, no sample lost."""
-    import signal
     import subprocess
     import sys
 
@@ -287,6 +287,49 @@ def test_a_terminal_sees_the_live_status_line(tmp_path: Path) -> None:
     assert all(word in lines[-1] for word in ("e_C", "mm", "speed", "m/s", "lateness", "us"))
 
 
+@pytest.mark.parametrize(
+    ("signum", "reason"),
+    [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated (SIGTERM)")],
+)
+def test_a_signal_in_the_middle_of_an_sdo_write_waits_for_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, signum: int, reason: str
+) -> None:
+    """A signal during start-up, while an SDO write is on its way (the embedded arm answers it
+    inside the send), is not raised there: the write completes, and start-up stops at its next
+    step with the signal's reason, the drives disabled again."""
+    from vfc_hil.config import load_config
+    from vfc_hil.drive_master import DriveMaster
+    from vfc_hil.samplelog import SampleLog
+    from vfc_hil.service import run_over_can
+
+    download = DriveMaster._download
+    completed: list[str] = []
+    seen: dict[int, p.State] = {}
+    nmt_stop = DriveMaster.nmt_stop
+
+    def download_signalled(self: DriveMaster, *args: Any) -> None:
+        if not completed:
+            signal.raise_signal(signum)
+        download(self, *args)
+        completed.append(args[-1])  # the write's name: reached only if nothing raised
+
+    def look_then_nmt_stop(self: DriveMaster) -> None:
+        seen.update({node: self.state(node) for node in self.nodes})
+        nmt_stop(self)
+
+    monkeypatch.setattr(DriveMaster, "_download", download_signalled)
+    monkeypatch.setattr(DriveMaster, "nmt_stop", look_then_nmt_stop)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    cfg = load_config(CONFIGS / "arm.yaml", [f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}",
+                                             "zenoh.enabled=false"])  # fmt: skip
+    with SampleLog(tmp_path / "samples.csv", 100) as log:
+        outcome = run_over_can(cfg, log, lockstep=True)
+    assert (outcome.result.outcome, outcome.result.stop_reason) == ("interrupted", reason)
+    assert completed[0] == "target torque"  # the first write, signalled, went through whole
+    assert seen == {1: p.State.SWITCH_ON_DISABLED, 2: p.State.SWITCH_ON_DISABLED}
+    assert {s: signal.getsignal(s) for s in handlers} == handlers
+
+
 def test_an_interrupt_during_start_up_disables_the_drives(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -294,9 +337,9 @@ def test_an_interrupt_during_start_up_disables_the_drives(
     outcome says so, and nothing is left half-written."""
     from vfc_hil.config import load_config
     from vfc_hil.drive_master import DriveMaster
-    from vfc_hil.loop import Terminated
     from vfc_hil.samplelog import SampleLog
     from vfc_hil.service import run_over_can
+    from vfc_hil.signals import Terminated
 
     seen: dict[int, p.State] = {}
     enable = DriveMaster.enable

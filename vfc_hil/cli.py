@@ -361,7 +361,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _raise_terminated(signum: int, frame: object) -> None:
-    from .loop import Terminated
+    from .signals import Terminated
 
     raise Terminated()
 

@@ -3,6 +3,8 @@
 Configure = communication up (reset, boot-up, SDO configuration, NMT start); activate = power up
 (shutdown -> switch on -> enable operation). The cyclic exchange is not here: the loop packs
 its PDOs with the codec, since canopen's PDO and 402 helpers are too slow for a 1 kHz loop.
+Between its steps, and while it waits, start-up calls `interrupted` (the service's noted signal:
+a Ctrl-C raises there, never inside an SDO exchange); the best-effort disable does not.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from .protocols import cia402 as p
 
 # How often the statusword is polled over SDO while waiting for a state change.
 STATE_POLL_S = 0.005
+BOOT_POLL_S = 0.05  # the wait for a boot-up looks for a noted signal this often
 
 
 class DriveError(Exception):
@@ -41,8 +44,11 @@ class DriveInfo:
 class DriveMaster:
     """The service's CANopen side of start-up and shut-down, for the drives of one arm."""
 
-    def __init__(self, cfg: Config, bus: can.BusABC) -> None:
+    def __init__(
+        self, cfg: Config, bus: can.BusABC, interrupted: Callable[[], None] = lambda: None
+    ) -> None:
         self.cfg = cfg
+        self._interrupted = interrupted
         self.network = canopen.Network(bus)
         self.nodes: dict[int, canopen.RemoteNode] = {}
         self._booted: dict[int, threading.Event] = {}
@@ -71,10 +77,11 @@ class DriveMaster:
         """NMT reset communication, wait for boot-up, write the CST configuration, NMT start."""
         infos = []
         for node_id, node in self.nodes.items():
+            self._interrupted()
             booted = self._booted[node_id]
             booted.clear()
             node.nmt.send_command(p.NmtCommand.RESET_COMMUNICATION)
-            if not booted.wait(self.cfg.drives.boot_timeout_s):
+            if not self._wait_boot(booted):
                 raise DriveError(
                     f"drive {node_id} sent no boot-up within {self.cfg.drives.boot_timeout_s:g} s "
                     "of an NMT reset communication (is it powered and on this bus?)"
@@ -98,6 +105,7 @@ class DriveMaster:
              "abort connection option"),
         ]  # fmt: skip
         for index, sub, fmt, value, name in writes:
+            self._interrupted()
             self._download(node_id, index, sub, fmt, value, name)
         mode = self._upload(node_id, p.OD_MODES_OF_OPERATION_DISPLAY, 0, "<b", "mode display")
         if mode != p.MODE_CST:
@@ -121,6 +129,7 @@ class DriveMaster:
         for node_id in self.nodes:
             state = self.state(node_id)
             for command in p.path_to_operation_enabled(state):
+                self._interrupted()
                 self.write_controlword(node_id, p.CONTROLWORD[command])
                 state = self._wait_state(node_id, p.next_state(state, command))
 
@@ -138,7 +147,17 @@ class DriveMaster:
                 return state
             if time.monotonic() > deadline:
                 raise DriveError(f"drive {node_id} is in '{state.value}', expected '{want.value}'")
+            self._interrupted()
             time.sleep(STATE_POLL_S)
+
+    def _wait_boot(self, booted: threading.Event) -> bool:
+        """Wait up to drives.boot_timeout_s for the boot-up, looking for a noted signal."""
+        deadline = time.monotonic() + self.cfg.drives.boot_timeout_s
+        while not booted.wait(min(BOOT_POLL_S, max(0.0, deadline - time.monotonic()))):
+            self._interrupted()
+            if time.monotonic() >= deadline:
+                return False
+        return True
 
     def disable_all(self) -> None:
         """Best effort, for a start-up cut short: disable voltage on every drive, then NMT stop.

@@ -14,17 +14,16 @@ malformed frames keep coming for more than `max_malformed_cycles` consecutive cy
 from any other node is counted and ignored. An EMCY, a drive heartbeat silent for longer than
 its timeout or reporting another NMT state, a statusword outside OPERATION ENABLED, a breach of
 the safety limits, a remote stop, SIGINT and SIGTERM stop the run at once (a signal at the start
-of the next cycle: while the cycles run it is noted, not raised, see `_signals_noted`).
+of the next cycle: it is noted, never raised inside a send, see `vfc_hil.signals`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
-import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -38,6 +37,7 @@ from .histogram import DurationHistogram
 from .protocols import cia402 as p
 from .safety import SafetyMonitor
 from .samplelog import SampleLog
+from .signals import NotedSignal, Terminated, signals_noted
 
 
 class Telemetry(Protocol):
@@ -68,42 +68,8 @@ class LoopStop(Exception):
     """A reason to leave the loop and stop the drives; the message is the one-line reason."""
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the loop's thread like Ctrl-C, so that both end in the same safe stop."""
-
-
 class FeedbackMissing(LoopStop):
     """Not every TPDO of this cycle arrived by its deadline."""
-
-
-class _NotedSignal:
-    """The first SIGINT or SIGTERM that came while the cycles ran, as the exception it means."""
-
-    def __init__(self) -> None:
-        self.pending: KeyboardInterrupt | None = None
-
-    def note(self, signum: int, frame: object) -> None:
-        if self.pending is None:
-            self.pending = Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-
-
-@contextlib.contextmanager
-def _signals_noted() -> Iterator[_NotedSignal]:
-    """While the cycles run, SIGINT and SIGTERM are noted, for the next cycle to act on, instead
-    of raised wherever the main thread is. Raised inside a frame's send (the embedded arm answers
-    in it) they could leave a queue's lock taken between its acquire and its `with`: the stop
-    that follows then hangs on it (seen with Ctrl-C in lockstep runs). A loop on another thread
-    is not where signals land, and installs nothing."""
-    noted = _NotedSignal()
-    if threading.current_thread() is not threading.main_thread():
-        yield noted
-        return
-    previous = {sig: signal.signal(sig, noted.note) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield noted
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 @dataclass
@@ -179,8 +145,10 @@ class CyclicLoop:
         status: StatusFn | None = None,
         telemetry: Telemetry | None = None,
         safety: SafetyMonitor | None = None,
+        signals: NotedSignal | None = None,
     ) -> None:
         self.bus = bus
+        self.signals = signals  # noted by the caller (the service's, from start-up on) or by run
         self.s = settings
         self.controller = controller
         self.field = field
@@ -201,7 +169,6 @@ class CyclicLoop:
         self._malformed_seen = False  # a malformed frame arrived in this cycle
         self.heard_after_stop: set[int] = set()  # drives whose TPDO came during shut_down
         self._next_heartbeat = 0.0  # the loop's clock when its own heartbeat is next due
-        self._signal = _NotedSignal()  # replaced by the one `run` installs
         self._sync = frame(p.SYNC_ID)
         self._heartbeat = frame(
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
@@ -336,13 +303,14 @@ class CyclicLoop:
     def run(self) -> LoopResult:
         """Run every cycle, then stop the drives, whatever ended the cycles."""
         t0 = self.clock()
-        with _signals_noted() as self._signal:
+        with contextlib.ExitStack() as stack:
+            signals = self.signals or stack.enter_context(signals_noted())
             try:
-                return self._cycles(t0)
+                return self._cycles(t0, signals)
             finally:
                 self.timing.loop_s = self.clock() - t0
 
-    def _cycles(self, t0: float) -> LoopResult:
+    def _cycles(self, t0: float, signals: NotedSignal) -> LoopResult:
         s = self.s
         period = s.period_s
         clock = self.clock
@@ -376,8 +344,7 @@ class CyclicLoop:
                         )
                 else:
                     malformed = 0
-                if self._signal.pending is not None:
-                    raise self._signal.pending
+                signals.check()
                 if tel is not None and tel.stop_requested.is_set():
                     raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
                 if not s.lockstep:

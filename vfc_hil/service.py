@@ -21,10 +21,11 @@ from .config import Clock, Config, ConfigError
 from .controllers import ControlStep
 from .drive_master import DriveError, DriveMaster
 from .histogram import DurationHistogram
-from .loop import CyclicLoop, LoopResult, LoopSettings, Terminated, Timing
+from .loop import CyclicLoop, LoopResult, LoopSettings, Timing
 from .realtime import realtime_settings
 from .safety import SafetyLimits, SafetyMonitor
 from .samplelog import SampleLog
+from .signals import Terminated, signals_noted
 
 US_PER_S = 1e6
 SHUTDOWN_CYCLES = 5  # cycles allowed for each step of the stop (quick stop, disable voltage)
@@ -173,16 +174,18 @@ def run_over_can(
             _telemetry(cfg) as telemetry,
             _can_logger(cfg, can_log, warnings),
             _embedded_arm(cfg, lockstep) as arm,
+            signals_noted() as signals,  # from here to the stop, raised only where it is safe
         ):
             if telemetry is not None:
                 telemetry.event("state", "starting: drives being configured")
-            master = DriveMaster(cfg, bus)
+            master = DriveMaster(cfg, bus, interrupted=signals.check)
             master.connect()
             if arm is not None:
                 arm.start()
             try:
                 infos = master.configure()
                 master.enable()
+                signals.check()
             except DriveError as exc:
                 master.release_bus()
                 if telemetry is not None:
@@ -222,7 +225,7 @@ def run_over_can(
             )
             loop = CyclicLoop(
                 bus, settings, controller, field, infos, log, status=status, telemetry=telemetry,
-                safety=SafetyMonitor(SafetyLimits.from_config(cfg)),
+                safety=SafetyMonitor(SafetyLimits.from_config(cfg)), signals=signals,
             )  # fmt: skip
             if telemetry is not None:
                 telemetry.event("state", f"running {cfg.controller.kind}", t=0.0, cycle=0)
