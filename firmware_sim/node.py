@@ -75,8 +75,10 @@ from vfc_hil.protocols.cia402 import (
     decode_heartbeat,
     decode_heartbeat_consumer_entry,
     decode_rpdo,
+    decode_sync,
     encode_tpdo,
     to_int32,
+    with_sync_echo,
 )
 
 from .drive import SimDrive
@@ -122,7 +124,6 @@ NMT_FRAME_LENGTH: Final = 2
 NMT_ALL_NODES: Final = 0  # NMT node id 0 addresses every node
 SDO_FRAME_LENGTH: Final = 8  # CiA 301: an SDO frame always has 8 bytes
 SDO_ABORT_FORMAT: Final = "<BHBL"  # command, index, sub-index, abort code
-SYNC_FRAME_LENGTH: Final = 0
 
 # The COB-IDs a drive sends on: what the gate holds back once the drive is silent.
 TRANSMIT_BASES: Final = (EMCY_BASE, TPDO1_BASE, SDO_TX_BASE, HEARTBEAT_BASE)
@@ -486,7 +487,9 @@ class SimulatedArm:
         drive that lost SYNC hears none of this, but the plant still advances.
         """
         now = timestamp
-        if len(data) != SYNC_FRAME_LENGTH:
+        try:
+            counter = decode_sync(data)  # echoed in the TPDO: which SYNC it answers
+        except ValueError:
             self.stats["malformed"] += 1
             return
         heard_s = time.perf_counter()
@@ -532,7 +535,8 @@ class SimulatedArm:
                     continue
                 drive = end.drive
                 position = to_int32(counts[end.joint] + end.position_offset)
-                payload = encode_tpdo(drive.statusword, position, drive.torque_permille)
+                statusword = with_sync_echo(drive.statusword, counter)
+                payload = encode_tpdo(statusword, position, drive.torque_permille)
                 out = late if FaultKind.DELAYED_TPDO in end.faults else frames
                 out.append((TPDO1_BASE + end.node_id, payload))
         self._send(frames)

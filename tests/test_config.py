@@ -13,8 +13,9 @@ import pytest
 import yaml
 
 from vfc_hil.arm import CICESE, PELICAN, ArmParams
-from vfc_hil.cli import EXIT_USAGE, main
+from vfc_hil.cli import main
 from vfc_hil.config import Config, ConfigError, load_config
+from vfc_hil.exitcodes import EXIT_USAGE
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG_FILES = sorted((REPO / "configs").glob("*.yaml"))

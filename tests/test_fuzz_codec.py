@@ -47,12 +47,14 @@ BYTES_DECODERS: dict[str, Callable[[bytes | bytearray], Any]] = {
     "tpdo": c.decode_tpdo,
     "emcy": c.Emergency.decode,
     "heartbeat": c.decode_heartbeat,
+    "sync": c.decode_sync,
 }
 INT_DECODERS: dict[str, Callable[[int], Any]] = {
     "state": c.decode_state,
     "command": c.decode_command,
     "heartbeat consumer entry": c.decode_heartbeat_consumer_entry,
     "int32": c.to_int32,
+    "echoed counter": c.echoed_counter,
 }
 
 

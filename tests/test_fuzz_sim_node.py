@@ -104,7 +104,10 @@ rpdo_frames = st.builds(
     st.one_of(st.sampled_from(list(c.CONTROLWORD.values())), st.integers(0, 0xFFFF)),
     st.integers(c.INT16_MIN, c.INT16_MAX),
 )
-sync_frames = st.just((c.SYNC_ID, b""))
+sync_frames = st.builds(
+    lambda counter: (c.SYNC_ID, b"" if counter is None else c.encode_sync(counter)),
+    st.one_of(st.none(), st.integers(1, c.SYNC_COUNTER_OVERFLOW)),
+)
 master_heartbeats = st.builds(
     lambda state: (c.HEARTBEAT_BASE + MASTER_ID, bytes((state,))),
     st.one_of(st.sampled_from([int(s) for s in c.NmtState]), u8),
@@ -123,7 +126,10 @@ def malformed_frames(draw: st.DrawFn, heartbeat: bool) -> Frame:
         data = draw(st.binary(max_size=8).filter(lambda d: len(d) != 4))
         return c.RPDO1_BASE + draw(st.sampled_from(NODE_IDS)), data
     if kind == "sync":
-        return c.SYNC_ID, draw(st.binary(min_size=1, max_size=8))
+        # No counter, or one byte of 1..240 (CiA 301): anything else.
+        data = draw(st.binary(min_size=1, max_size=8).filter(lambda d: len(d) > 1 or not d[0]
+                                                              or d[0] > 240))  # fmt: skip
+        return c.SYNC_ID, data
     if kind == "nmt":
         commands = {int(x) for x in c.NmtCommand}
         data = draw(st.binary(max_size=8).filter(lambda d: len(d) != 2 or d[0] not in commands))

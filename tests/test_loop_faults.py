@@ -74,9 +74,9 @@ class ScriptedBus(can.BusABC):
         if cob - p.RPDO1_BASE in self.drives:
             self.pending[cob - p.RPDO1_BASE] = p.decode_rpdo(msg.data)
         elif cob == p.SYNC_ID:
-            self._on_sync()
+            self._on_sync(p.decode_sync(msg.data))
 
-    def _on_sync(self) -> None:
+    def _on_sync(self, counter: int | None) -> None:
         self.cycle += 1
         self.now += PERIOD
         frames: Frames = []
@@ -86,9 +86,9 @@ class ScriptedBus(can.BusABC):
                 controlword, torque = self.pending.pop(node)
                 frames += [(p.EMCY_BASE + node, e) for e in drive.write_controlword(controlword)]
                 drive.write_target_torque(torque)
-            frames.append(
-                (p.TPDO1_BASE + node, p.encode_tpdo(drive.statusword, COUNTS[node - 1], 0))
-            )
+            sw = p.with_sync_echo(drive.statusword, counter)  # which SYNC it answers
+            tpdo = p.encode_tpdo(sw, COUNTS[node - 1], drive.torque_permille)
+            frames.append((p.TPDO1_BASE + node, tpdo))
             if self.cycle % HEARTBEAT_EVERY == 0:
                 frames.append((p.HEARTBEAT_BASE + node, p.encode_heartbeat(p.NmtState.OPERATIONAL)))
         if self.script is not None:
@@ -142,6 +142,12 @@ def run_loop(
     return result, bus, path
 
 
+def echoing(cycle: int, statusword: int) -> int:
+    """`statusword` as a drive answering the SYNC of `cycle` sends it: with that SYNC's counter
+    (the first SYNC carries 1)."""
+    return p.with_sync_echo(statusword, cycle % p.SYNC_COUNTER_OVERFLOW + 1)
+
+
 def assert_safe_stop(result: LoopResult, bus: ScriptedBus, cycle: int, reason: str) -> None:
     """Stopped at `cycle` for `reason`, safely on the wire; the drives end switched off."""
     assert (result.outcome, result.stop_reason) == ("stopped", reason)
@@ -181,17 +187,16 @@ def drop_tpdo(node: int, cycles: range) -> Script:
 def test_missing_tpdos_below_the_bound_are_tolerated_and_counted(tmp_path: Path) -> None:
     result, _, path = run_loop(tmp_path, drop_tpdo(2, range(50, 50 + MAX_MISSED)))
     assert result.outcome == "completed"
-    assert (result.timing.feedback_misses, result.timing.resync_cycles) == (MAX_MISSED, 1)
-    # The cycles without feedback are the gap in the log, and the one after them (its TPDOs
-    # could have been late answers to the last missed SYNC).
+    assert result.timing.feedback_misses == MAX_MISSED
+    # The cycles without feedback are the gap in the log; the next answers its own SYNC.
     logged = set(read_samples(path)["cycle"].astype(int))
-    assert logged == set(range(CYCLES)) - set(range(50, 50 + MAX_MISSED + 1))
+    assert logged == set(range(CYCLES)) - set(range(50, 50 + MAX_MISSED))
 
 
 def test_a_late_answer_to_a_missed_sync_is_not_taken_for_the_next(tmp_path: Path) -> None:
     """Drive 1's TPDO of cycle 60 comes after SYNC 61 (before its own): a loop that took it
-    for cycle 61's would see half the velocity, then double. Cycle 61 gives no sample, and
-    cycle 62's velocity spans the three periods from cycle 59 on."""
+    for cycle 61's would see half the velocity, then double. It echoes SYNC 60's counter: it
+    is dropped and counted, and cycle 61 uses its own answer, over the two periods from 59."""
     held: list[tuple[int, bytes]] = []
 
     def late(cycle: int, frames: Frames) -> Frames:
@@ -205,10 +210,10 @@ def test_a_late_answer_to_a_missed_sync_is_not_taken_for_the_next(tmp_path: Path
 
     result, _, path = run_loop(tmp_path, late)
     assert result.outcome == "completed"
-    assert (result.timing.feedback_misses, result.timing.resync_cycles) == (1, 1)
+    assert (result.timing.feedback_misses, result.frames.late_tpdos) == (1, 1)
     logged = read_samples(path)["cycle"].astype(int)
-    assert {59, 62} <= set(logged)
-    assert not {60, 61} & set(logged)
+    assert {59, 61, 62} <= set(logged)
+    assert 60 not in set(logged)
 
 
 def test_one_more_missing_tpdo_stops_the_run(tmp_path: Path) -> None:
@@ -273,7 +278,7 @@ def test_a_fault_in_the_statusword_stops_the_run(tmp_path: Path) -> None:
 
     def fault_tpdo(cycle: int, frames: Frames) -> Frames:
         if cycle >= 12:
-            tpdo = p.encode_tpdo(sw, COUNTS[0], 0)
+            tpdo = p.encode_tpdo(echoing(cycle, sw), COUNTS[0], 0)
             return [(c, tpdo) if c == p.TPDO1_BASE + 1 else (c, d) for c, d in frames]
         return frames
 
@@ -346,7 +351,9 @@ def test_a_statusword_of_no_402_state_is_a_safe_stop(tmp_path: Path) -> None:
     def nonsense(cycle: int, frames: Frames) -> Frames:
         if cycle == 7:
             return [
-                (c, p.encode_tpdo(0x0001, COUNTS[0], 0)) if c == p.TPDO1_BASE + 1 else (c, d)
+                (c, p.encode_tpdo(echoing(cycle, 0x0001), COUNTS[0], 0))
+                if c == p.TPDO1_BASE + 1
+                else (c, d)
                 for c, d in frames
             ]
         return frames
@@ -386,7 +393,8 @@ def test_a_signal_is_acted_on_at_the_next_cycle_not_inside_a_send(
 ) -> None:
     """A signal that comes while a frame is being sent (here: while the drives answer SYNC 70)
     does not raise there, where it could leave a lock half taken: the answer goes out whole,
-    and the next cycle stops the run with the signal's reason, safely on the wire."""
+    and the loop's next check (as it reads the answers) stops the run with the signal's
+    reason, no torque sent for that cycle, safely on the wire."""
     answered: list[int] = []
 
     def signal_mid_send(cycle: int, frames: Frames) -> Frames:
@@ -398,8 +406,8 @@ def test_a_signal_is_acted_on_at_the_next_cycle_not_inside_a_send(
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     result, bus, path = run_loop(tmp_path, signal_mid_send)
     assert answered == [70]
-    assert (result.outcome, result.stop_reason, result.stop_cycle) == ("interrupted", reason, 71)
-    assert_stop_rpdos(bus.rpdos(), 71, len(NODES))
+    assert (result.outcome, result.stop_reason, result.stop_cycle) == ("interrupted", reason, 70)
+    assert_stop_rpdos(bus.rpdos(), 70, len(NODES))
     assert {d.state for d in bus.drives.values()} == {p.State.SWITCH_ON_DISABLED}
-    samples_up_to(path, 70)
+    samples_up_to(path, 69)
     assert {s: signal.getsignal(s) for s in handlers} == handlers  # the run's own are undone

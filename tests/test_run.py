@@ -65,8 +65,8 @@ def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
     s = run_cli(tmp_path, "--lockstep", *SHORT)
     timing = s["timing"]
     assert set(timing) == {
-        "lateness_us", "deadline_misses", "feedback_misses", "uncertain_syncs", "resync_cycles",
-        "skipped_cycles",
+        "lateness_us", "deadline_misses", "feedback_misses", "uncertain_syncs",
+        "implausible_samples", "skipped_cycles",
         "compute_us",
         "feedback_us", "loop_s",
     }  # fmt: skip
@@ -83,7 +83,7 @@ def test_realtime_run_keeps_its_period(tmp_path: Path) -> None:
     timing = s["timing"]
     # Every one of the 400 deadlines is a sample, or a cycle counted as missed or skipped.
     lost = (
-        timing["feedback_misses"] + timing["uncertain_syncs"] + timing["resync_cycles"]
+        timing["feedback_misses"] + timing["uncertain_syncs"] + timing["implausible_samples"]
         + timing["skipped_cycles"]
     )  # fmt: skip
     assert s["cycles"] + lost == 400
@@ -163,15 +163,16 @@ def test_a_bus_that_cannot_open_is_one_line(
 
 
 def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
-    """A 30 ms stall at 400 Hz: the loop skips the ~12 deadlines it overran instead of sending a
-    burst of SYNCs with no time left for feedback, and the run goes on to its end."""
+    """A 30 ms stall at 400 Hz, with loop.max_gap_s raised past it: the loop skips the ~12
+    deadlines it overran instead of sending a burst of SYNCs with no time left for feedback,
+    and the run goes on to its end."""
     from vfc_hil.config import load_config
     from vfc_hil.samplelog import SampleLog
     from vfc_hil.service import run_over_can
 
     cfg = load_config(CONFIGS / "arm.yaml", [f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}",
                                              "run.duration_s=1", "run.steady_state_from_s=0.5",
-                                             "loop.status_interval_s=0.25",
+                                             "loop.status_interval_s=0.25", "loop.max_gap_s=1",
                                              "zenoh.enabled=false", TOLERANT])  # fmt: skip
     calls: list[float] = []
 
@@ -187,7 +188,7 @@ def test_a_stalled_loop_skips_the_deadlines_it_missed(tmp_path: Path) -> None:
     assert r.timing.skipped_cycles >= 10
     assert r.timing.deadline_misses >= r.timing.skipped_cycles
     cycles = read_samples(tmp_path / "samples.csv")["cycle"]
-    lost = r.timing.feedback_misses + r.timing.uncertain_syncs + r.timing.resync_cycles
+    lost = r.timing.feedback_misses + r.timing.uncertain_syncs + r.timing.implausible_samples
     assert cycles[-1] >= 399 - lost  # the run kept to its schedule
     assert np.max(np.diff(cycles)) >= 11  # and the stall is a gap in the log
     assert len(cycles) == 400 - r.timing.skipped_cycles - lost
@@ -313,9 +314,9 @@ def test_a_signal_in_the_middle_of_an_sdo_write_waits_for_it(
         download(self, *args)
         completed.append(args[-1])  # the write's name: reached only if nothing raised
 
-    def look_then_nmt_stop(self: DriveMaster) -> None:
+    def look_then_nmt_stop(self: DriveMaster, *args: Any) -> list[str]:
         seen.update({node: self.state(node) for node in self.nodes})
-        nmt_stop(self)
+        return nmt_stop(self, *args)
 
     monkeypatch.setattr(DriveMaster, "_download", download_signalled)
     monkeypatch.setattr(DriveMaster, "nmt_stop", look_then_nmt_stop)
@@ -349,10 +350,10 @@ def test_an_interrupt_during_start_up_disables_the_drives(
         enable(self)
         raise Terminated()
 
-    def look_then_nmt_stop(self: DriveMaster) -> None:
+    def look_then_nmt_stop(self: DriveMaster, *args: Any) -> list[str]:
         # The drives' state once disabled, read while SDO still answers (before NMT stop).
         seen.update({node: self.state(node) for node in self.nodes})
-        nmt_stop(self)
+        return nmt_stop(self, *args)
 
     monkeypatch.setattr(DriveMaster, "enable", enable_then_terminated)
     monkeypatch.setattr(DriveMaster, "nmt_stop", look_then_nmt_stop)

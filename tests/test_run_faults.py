@@ -158,21 +158,30 @@ def test_feedback_lost_from_one_drive_stops_after_the_tolerated_cycles(
     assert_drives_stopped(arms, None)  # drive 1 too: it heard the stop, or stopped itself
 
 
-def test_an_isolated_lost_tpdo_is_tolerated_counted_and_reported(
-    tmp_path: Path, arms: list[firmware_sim.node.SimulatedArm]
+def test_a_constant_lag_is_never_taken_for_fresh_feedback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], arms: list[firmware_sim.node.SimulatedArm]
 ) -> None:
-    """Four cycles without drive 2's TPDO (a delay shorter than the tolerated run), then its
-    TPDOs come again: the run completes, and the misses are in summary.json."""
-    delay = ("--set", "simulator.tpdo_delay_s=0.05")  # 2.5 cycles of 20 ms: late, not lost
-    s, _ = run_faulty(
+    """From 0.5 s on, drive 2 answers every SYNC 50 ms late: about two SYNCs later in a lockstep
+    loop that waits 20 ms for each. A loop that took those answers for the later SYNCs' would
+    run on stale positions; they echo the counter of the SYNC they answer, so each is dropped
+    and counted, and once drive 2 has left more SYNCs unanswered than the 3-bit echo can tell
+    apart, the run stops, however many misses loop.max_missed_cycles would tolerate."""
+    delay = ("--set", "simulator.tpdo_delay_s=0.05")
+    s, frames = run_faulty(
         tmp_path, *SHORT, *QUICK_TIMEOUT, *delay, "--inject", "delayed-tpdo:2" + FAULT_AT,
-        "--set", "loop.max_missed_cycles=1000", expect=0,
+        "--set", "loop.max_missed_cycles=1000", "--set", "loop.max_gap_s=10",
     )  # fmt: skip
-    assert s["outcome"] == "completed"
-    assert s["timing"]["feedback_misses"] >= 1
-    # Each miss streak is followed by one cycle whose TPDOs may be late answers: no sample.
-    assert s["timing"]["resync_cycles"] >= 1
-    assert s["cycles"] + s["timing"]["feedback_misses"] + s["timing"]["resync_cycles"] == 400
+    unanswered = p.MAX_UNANSWERED_SYNCS + 1
+    stop = FAULT_CYCLE + unanswered - 1
+    reason = (
+        f"drive 2 answered none of {unanswered} SYNCs in a row (cycle {stop}): its next answer "
+        "could pass for a later SYNC's"
+    )
+    assert_safe_stop(s, frames, stop, capsys.readouterr().err, reason)
+    assert s["frames"]["late_tpdos"] >= 1
+    assert s["timing"]["feedback_misses"] == unanswered - 1
+    samples = read_samples(Path(s["_run_dir"]) / "samples.csv")
+    assert list(samples["cycle"]) == list(range(FAULT_CYCLE))  # nothing after the lag began
 
 
 def test_a_drive_fault_stops_the_run_in_its_cycle(
@@ -187,15 +196,18 @@ def test_a_drive_fault_stops_the_run_in_its_cycle(
     assert_drives_stopped(arms, faulted=2)
 
 
-def test_an_encoder_glitch_is_a_joint_speed_beyond_its_limit(
+def test_an_encoder_glitch_is_an_implausible_sample_never_used(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], arms: list[firmware_sim.node.SimulatedArm]
 ) -> None:
+    """The position jumps by 0.61 rad and stays offset: every sample from then on implies an
+    acceleration the arm cannot make, none is used (no torque computed from it), and the run
+    stops once more than loop.max_missed_cycles of them came in a row."""
     s, frames = run_faulty(tmp_path, *SHORT, "--inject", "encoder-glitch:1" + FAULT_AT)
-    jump = 100_000 * 2 * np.pi / 1_024_000 / PERIOD  # counts -> rad, over one period
-    assert s["stop_reason"].startswith(f"joint 1 speed {jump:.3g} rad/s beyond its limit 6.28")
-    assert_safe_stop(s, frames, FAULT_CYCLE, capsys.readouterr().err, s["stop_reason"])
+    stop = FAULT_CYCLE + MAX_MISSED
+    assert s["stop_reason"].startswith("joint 1: implausible sample, it implies ")
+    assert s["stop_reason"].endswith(f"at cycle {stop} ({MAX_MISSED + 1} consecutive cycles)")
+    assert s["timing"]["implausible_samples"] == MAX_MISSED + 1
+    assert_safe_stop(s, frames, stop, capsys.readouterr().err, s["stop_reason"])
     samples = read_samples(Path(s["_run_dir"]) / "samples.csv")
-    # The glitched sample is logged, with the zero torque that went out instead.
-    assert list(samples["cycle"]) == list(range(FAULT_CYCLE + 1))
-    assert (samples["tau1"][-1], samples["tau2"][-1]) == (0.0, 0.0)
+    assert list(samples["cycle"]) == list(range(FAULT_CYCLE))  # none of the glitched ones
     assert_drives_stopped(arms, None)

@@ -494,7 +494,7 @@ def test_malformed_frames_do_not_kill_the_node(make_rig: RigFactory) -> None:
         (c.RPDO1_BASE + a, b"\x0f\x00\x00"),
         (c.RPDO1_BASE + b, b"\x0f\x00\x00\x00\x00"),
         (c.RPDO1_BASE + a, b""),
-        (c.SYNC_ID, b"\x01"),
+        (c.SYNC_ID, b"\x01\x02"),
         (c.NMT_ID, b"\x01"),
         (c.NMT_ID, b"\x02\x00\x00"),
         (c.NMT_ID, b"\x55\x00"),  # no such command

@@ -39,6 +39,7 @@ MISS_TARGET_1K = 0.001
 LOCKSTEP_TARGET = 10.0
 MAX_SUBSTEP_S = 0.0025 / 4  # RK4 sub-step of configs/arm.yaml
 MISSES_TOLERATED = 10_000  # the benchmark counts missed cycles; it does not stop on them
+GAP_TOLERATED_S = 3600.0  # nor on a stall of the VM longer than loop.max_gap_s
 STEAL_FIELD = 7  # /proc/stat cpu line: user nice system idle iowait irq softirq steal
 WARNED: set[str] = set()  # warnings of the runs, each printed once
 DEFAULT_PRIORITY = 50  # SCHED_FIFO: the kernel's threaded interrupt handlers' level, below 99
@@ -120,7 +121,8 @@ def main() -> int:
             substeps = math.ceil(period / MAX_SUBSTEP_S)  # the plant's step as at 400 Hz
             sets = [*base, f"loop.period_s={period}", f"loop.feedback_timeout_s={0.85 * period}",
                     f"plant.substeps={substeps}",
-                    f"loop.max_missed_cycles={MISSES_TOLERATED}"]  # fmt: skip
+                    f"loop.max_missed_cycles={MISSES_TOLERATED}",
+                    f"loop.max_gap_s={GAP_TOLERATED_S}"]  # fmt: skip
             compute_p50: dict[bool, float] = {}
             for telemetry in (False, True):
                 out = Path(tmp) / f"rt{hz}{'-tel' if telemetry else ''}"
@@ -131,7 +133,7 @@ def main() -> int:
                 # after a stall); the samples the loop itself chose not to use are printed too.
                 misses = t["deadline_misses"]
                 rate = misses / max(1, s["cycles"])
-                unused = t["uncertain_syncs"] + t["resync_cycles"]
+                unused = t["uncertain_syncs"] + t["implausible_samples"]
                 if hz == 400:
                     ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
                 else:
@@ -143,8 +145,9 @@ def main() -> int:
                     f"  {hz:5d} Hz  telemetry {'on ' if telemetry else 'off'}  lateness p50 "
                     f"{lat['p50']:6.1f} us  p99 {lat['p99']:7.1f} us  max {lat['max']:7.0f} us  "
                     f"misses {misses} ({100 * rate:.3f} %)  samples not used {unused} (slow SYNC "
-                    f"send {t['uncertain_syncs']}, after a miss {t['resync_cycles']})  compute p50 "
-                    f"{t['compute_us']['p50']:.0f} us  CPU {100 * cpu / wall:.0f} % of a core"
+                    f"send {t['uncertain_syncs']}, implausible {t['implausible_samples']})  "
+                    f"compute p50 {t['compute_us']['p50']:.0f} us  "
+                    f"CPU {100 * cpu / wall:.0f} % of a core"
                     f"{drops}  steal {s['_steal']}  [{s['outcome']}]"
                 )
             cost = compute_p50[True] - compute_p50[False]

@@ -40,6 +40,7 @@ DEFAULT_DURATION_S: Final = 600.0
 DEFAULT_INTERVAL_S: Final = 1.0
 # A soak measures timing, it does not stop on it: a noisy VM may miss many cycles in a row.
 MISSES_TOLERATED: Final = 1_000_000
+GAP_TOLERATED_S: Final = 3600.0  # a soak counts stalls of the VM, it does not stop on them
 # Start-up (imports, boot-up, SDO configuration: a few seconds) and shut-down (safe stop,
 # summary of a long log) around the cyclic phase; past duration + this the child is killed.
 OVERRUN_MARGIN_S: Final = 120.0
@@ -105,7 +106,8 @@ def service_argv(args: argparse.Namespace, out: Path) -> list[str]:
              else ["--no-telemetry"])  # fmt: skip
     sets = [f"bus.channel=soak-{uuid.uuid4().hex[:8]}", f"run.duration_s={args.duration}",
             f"run.steady_state_from_s={args.duration / 2}", "loop.clock=realtime",
-            f"loop.max_missed_cycles={MISSES_TOLERATED}", *args.overrides]  # fmt: skip
+            f"loop.max_missed_cycles={MISSES_TOLERATED}", f"loop.max_gap_s={GAP_TOLERATED_S}",
+            *args.overrides]  # fmt: skip
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(args.config), "--out", str(out),
             "--no-figures", *zenoh]  # fmt: skip
     for s in sets:
@@ -158,7 +160,7 @@ def report(summary: dict[str, Any], cyc: list[Sample], wall: float, cpu: float) 
           f"outcome {summary['outcome']}, CPU {100 * cpu / wall:.0f} % of a core")  # fmt: skip
     print(f"  deadline misses {misses} ({100 * misses / max(1, cycles):.3f} %): feedback "
           f"{t['feedback_misses']}, skipped {t['skipped_cycles']}; samples dropped for a slow "
-          f"SYNC send {t['uncertain_syncs']}, after a miss {t['resync_cycles']}")  # fmt: skip
+          f"SYNC send {t['uncertain_syncs']}, implausible {t['implausible_samples']}")  # fmt: skip
     print(f"  SYNC lateness p50 {lat['p50']:.1f} us  p99 {lat['p99']:.1f} us  "
           f"max {lat['max']:.0f} us")  # fmt: skip
     first, last = cyc[0], cyc[-1]

@@ -1,7 +1,8 @@
 """The `vfc-hil` command line.
 
-Exit codes: 0 the run completed; 2 a usage or configuration error (one line on stderr, never a
-traceback); 3 the loop stopped safely on a fault; 130 interrupted. Anything else is a bug.
+Exit codes (vfc_hil.exitcodes): 0 the run completed; 2 a usage or configuration error (one line
+on stderr, never a traceback); 3 a safe stop on a fault; 70 a bug, its traceback printed after
+the drives were stopped; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import signal
 import sys
 import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,14 +25,15 @@ import numpy as np
 from . import __version__
 from .cliargs import add_config_arguments, add_inject_argument
 from .config import CONTROLLER_KINDS, Config, ConfigError, load_config
+from .exitcodes import EXIT_BUG, EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from .rundir import RunDirError
 
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_STOPPED = 3
-EXIT_INTERRUPTED = 130
-
-OUTCOME_EXIT = {"completed": EXIT_OK, "stopped": EXIT_STOPPED, "interrupted": EXIT_INTERRUPTED}
+OUTCOME_EXIT = {
+    "completed": EXIT_OK,
+    "stopped": EXIT_FAULT,
+    "interrupted": EXIT_INTERRUPTED,
+    "error": EXIT_BUG,
+}
 PROGRESS_SECONDS = 10.0  # simulated seconds between progress lines on a terminal
 
 
@@ -77,7 +80,8 @@ def _parser() -> argparse.ArgumentParser:
         description="Velocity field control of robot arms (Moreno & Kelly 2002): simulation, "
         "hardware-in-the-loop runs over CAN, figures.",
         epilog="Exit codes: 0 completed, 2 usage or configuration error, 3 safe stop on a "
-        "fault, 130 interrupted.",
+        "fault (drives, bus, disk, remote stop), 70 a bug (traceback printed after the safe "
+        "stop), 130 interrupted.",
     )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -239,12 +243,21 @@ def _finish(
         stop_reason=stop_reason,
         extra={"arm": cfg.arm.name, "field": build_field(cfg).describe(), **extra},
     )
-    write_summary(run_dir, summary)
-    if not args.no_figures and summary["cycles"] > 0:
+    try:
+        write_summary(run_dir, summary)
+    except OSError as exc:  # the disk that stopped the run, often
+        why = exc.strerror or exc
+        print(f"vfc-hil: warning: {run_dir}/summary.json not written: {why}", file=sys.stderr)
+    # After a signal the process ends at once: figures take seconds, `report` draws them later.
+    if not args.no_figures and summary["cycles"] > 0 and outcome != "interrupted":
         from .figures import write_figures
 
-        write_figures(run_dir)
-    print(describe(summary, run_dir))
+        try:
+            write_figures(run_dir)
+        except OSError as exc:
+            print(f"vfc-hil: warning: figures not written: {exc}", file=sys.stderr)
+    with contextlib.suppress(OSError):
+        print(describe(summary, run_dir))
     if stop_reason:
         print(f"vfc-hil: stopped: {stop_reason}", file=sys.stderr)
     return OUTCOME_EXIT[outcome]
@@ -326,17 +339,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     if live:
         print(file=sys.stderr)
+    r = outcome.result
+    result_outcome, stop_reason = r.outcome, r.stop_reason
+    if log.failed is not None and result_outcome == "completed":
+        # The run ended well but its last rows could not be written: the record is not whole.
+        result_outcome = "stopped"
+        stop_reason = f"the sample log {log.path} could not be completed: {log.failed}"
     for warning in outcome.warnings:
         print(f"vfc-hil: warning: {warning}", file=sys.stderr)
-    r = outcome.result
-    return _finish(
+    code = _finish(
         args,
         cfg,
         run_dir,
         command="run",
         mode="lockstep" if lockstep else "realtime",
-        outcome=r.outcome,
-        stop_reason=r.stop_reason,
+        outcome=result_outcome,
+        stop_reason=stop_reason,
         extra={
             "stop_cycle": r.stop_cycle,
             "stop_t_s": r.stop_t,
@@ -358,6 +376,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "remote_stop_reaction_s": outcome.stop_reaction_s,
         },
     )
+    if r.error is not None:  # a bug: the drives are stopped and the run recorded; now show it
+        print("vfc-hil: internal error; the drives were stopped first. Traceback:", file=sys.stderr)
+        traceback.print_exception(r.error, file=sys.stderr)
+    return code
 
 
 def _raise_terminated(signum: int, frame: object) -> None:

@@ -76,6 +76,10 @@ def _non_negative_all(v: tuple[int, ...]) -> str | None:
     return None if all(x >= 0 for x in v) else "must be >= 0"
 
 
+def _non_negative_pair(v: Any) -> str | None:
+    return None if all(x >= 0 for x in v) else "must be >= 0"
+
+
 def _priority(v: int) -> str | None:
     return (
         None if 0 <= v <= 99 else "must be 0 (no real-time priority) or a SCHED_FIFO priority 1..99"
@@ -161,6 +165,10 @@ class LoopConfig:
     spin_s: float = field(metadata=checks(_non_negative))
     sync_send_tolerance_s: float = field(metadata=checks(_positive))
     min_sync_gap_periods: float = field(metadata=checks(_below_one))
+    send_timeout_s: float = field(metadata=checks(_positive))
+    max_gap_s: float = field(metadata=checks(_positive))
+    stall_timeout_s: float = field(metadata=checks(_positive))
+    max_error_frame_cycles: int = field(metadata=checks(_non_negative))
     realtime_priority: int = field(metadata=checks(_priority))
     cpu_affinity: tuple[int, ...] = field(metadata=checks(_non_negative_all))
     gc: Literal["default", "freeze", "disable"]
@@ -175,6 +183,7 @@ class DrivesConfig:
     heartbeat_timeout_ms: int = field(metadata=checks(_u16_positive))
     boot_timeout_s: float = field(metadata=checks(_positive))
     sdo_timeout_s: float = field(metadata=checks(_positive))
+    torque_actual_tolerance_permille: int = field(metadata=checks(_non_negative))
 
 
 @dataclass(frozen=True)
@@ -252,6 +261,8 @@ class LimitsConfig:
     joint_speed_rad_s: Pair = field(metadata=checks(_positive))
     workspace_m: tuple[Pair, Pair] = field(metadata=checks(_ranges))
     min_abs_sin_q2: float = field(metadata=checks(_below_one))
+    torque_step_nm: Pair = field(metadata=checks(_positive))
+    joint_accel_rad_s2: Pair = field(metadata=checks(_non_negative_pair))
 
 
 @dataclass(frozen=True)
@@ -429,6 +440,14 @@ def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
                 timeout,
                 f"({t_ms} ms) must be longer than {period} ({p_ms} ms)",
             )
+    if cfg.loop.max_gap_s <= cfg.loop.period_s:
+        path = "loop.max_gap_s"
+        raise ConfigError(
+            where(path) if where(path) != source else where("loop.period_s"),
+            path,
+            f"({cfg.loop.max_gap_s:g} s) must be longer than loop.period_s "
+            f"({cfg.loop.period_s:g} s)",
+        )
     if cfg.run.steady_state_from_s >= cfg.run.duration_s:
         path = "run.steady_state_from_s"
         raise ConfigError(
@@ -504,10 +523,6 @@ def _build_arm(section: Any, where: Callable[[str], str]) -> ArmSection:
             # Missing because of the preset chosen, in the file or by --set.
             raise ConfigError(where("arm.preset"), path, "missing (no preset to take it from)")
     return ArmSection(name=name, params=ArmParams(**values))
-
-
-def _non_negative_pair(v: Any) -> str | None:
-    return None if all(x >= 0 for x in v) else "must be >= 0"
 
 
 def _convert(

@@ -34,8 +34,12 @@ loop:
                              # as the arm answers, the simulated arm advancing exactly T a SYNC
   feedback_timeout_s: 0.002  # realtime: both TPDOs must arrive this long after SYNC
   lockstep_timeout_s: 1.0    # lockstep: the same bound, generous (a stalled process, not a late frame)
-  max_missed_cycles: 4       # consecutive cycles without every TPDO in time that are tolerated
-                             # (counted; the drives hold their last torque); one more stops the run
+  max_missed_cycles: 4       # consecutive cycles without a usable sample (a TPDO late, missing
+                             # or answering another SYNC; a sample refused as implausible) that
+                             # are tolerated (counted; the drives hold their last torque); one
+                             # more stops the run. (Whatever this says, a drive that answers
+                             # none of 7 SYNCs in a row stops it: a TPDO echoes its SYNC's
+                             # counter modulo 8, and its next answers could pass for others')
   max_malformed_cycles: 4    # consecutive cycles with a malformed frame from a drive that are
                              # tolerated (counted and ignored); one more stops the run
   spin_s: 0.0003             # sleep until this long before each deadline, then spin on the clock
@@ -46,6 +50,14 @@ loop:
                              # answers inside the send (0.1-0.2 ms): a slow answer costs a sample
   min_sync_gap_periods: 0.5  # realtime: after a late SYNC, a deadline nearer it than this many
                              # periods is skipped (no SYNC burst; the Euler interval stays >= T/2)
+  send_timeout_s: 0.002      # every CAN send waits at most this long for room on the bus; a send
+                             # that cannot go out by then is a fault of the bus
+  max_gap_s: 0.03            # longer than this without a used sample stops the run, whatever the
+                             # cause (a stalled process, a flooded bus, skipped deadlines)
+  stall_timeout_s: 0.25      # a call that blocks this long (a CAN send that never returns) is
+                             # interrupted by the watchdog: the run stops on a stall
+  max_error_frame_cycles: 4  # consecutive cycles with a CAN error frame that are tolerated
+                             # (counted); one more stops the run
   realtime_priority: 0       # SCHED_FIFO priority 1..99 for the loop; 0 leaves the scheduler alone
   cpu_affinity: []           # CPUs to pin the service to, e.g. [1]; [] leaves it free
   gc: freeze                 # default | freeze (collect and freeze the heap before the loop, and
@@ -63,6 +75,11 @@ drives:                      # two CiA 402 servo drives in cyclic synchronous to
   heartbeat_timeout_ms: 300  # the service stops when a drive's heartbeat is silent this long
   boot_timeout_s: 5          # wait for each drive's boot-up (or heartbeat) this long
   sdo_timeout_s: 0.5         # one SDO transfer
+  torque_actual_tolerance_permille: 0  # torque actual (0x6077) in a TPDO may differ from the
+                             # torque the service commanded for that SYNC by this much; beyond,
+                             # someone else commands the drive: a stop. The simulated drives
+                             # report exactly what they produce; a real drive's 0x6077 is
+                             # measured: set its noise band
 
 master:                      # the service as a CANopen node
   node_id: 100               # its heartbeat goes out on 0x700 + node_id
@@ -116,6 +133,13 @@ limits:                      # every sample is checked before its torque leaves;
   workspace_m: [[0.0, 0.75], [-0.1, 0.65]] # [min, max] of the tip's x1 and x2: 0.1 m around the
                              # paper's circle (x1 0.12..0.64 m, x2 0.00..0.52 m); set your bench's
   min_abs_sin_q2: 0.1        # near the singularity (det J = l1 l2 sin q2): |q2| under ~5.7 deg stops
+  torque_step_nm: [5, 0.5]   # the commanded torque changes by at most this per cycle (after the
+                             # first, which holds the arm against gravity at once); the paper's
+                             # runs change it by at most 2.35 and 0.175 N m
+  joint_accel_rad_s2: [0, 0] # a sample implying a joint acceleration beyond this is not used
+                             # (counted like a missing one); 0: derived, twice the most the
+                             # torque limits can produce with gravity and friction (CICESE:
+                             # about 270 and 1140 rad/s^2; the paper's runs reach 7 and 14)
 
 run:
   duration_s: 20

@@ -9,7 +9,6 @@ a Ctrl-C raises there, never inside an SDO exchange); the best-effort disable do
 
 from __future__ import annotations
 
-import contextlib
 import struct
 import threading
 import time
@@ -51,6 +50,7 @@ class DriveMaster:
         self._interrupted = interrupted
         self.network = canopen.Network(bus)
         self.nodes: dict[int, canopen.RemoteNode] = {}
+        self.touched: set[int] = set()  # drives start-up sent anything to: disabled on failure
         self._booted: dict[int, threading.Event] = {}
         for node_id in cfg.drives.node_ids:
             node = canopen.RemoteNode(node_id, canopen.ObjectDictionary())  # type: ignore[no-untyped-call]
@@ -76,19 +76,20 @@ class DriveMaster:
     def configure(self) -> list[DriveInfo]:
         """NMT reset communication, wait for boot-up, write the CST configuration, NMT start."""
         infos = []
-        for node_id, node in self.nodes.items():
+        for node_id in self.nodes:
             self._interrupted()
             booted = self._booted[node_id]
             booted.clear()
-            node.nmt.send_command(p.NmtCommand.RESET_COMMUNICATION)
+            self.touched.add(node_id)
+            self._nmt(node_id, p.NmtCommand.RESET_COMMUNICATION)
             if not self._wait_boot(booted):
                 raise DriveError(
                     f"drive {node_id} sent no boot-up within {self.cfg.drives.boot_timeout_s:g} s "
                     "of an NMT reset communication (is it powered and on this bus?)"
                 )
             infos.append(self._configure_one(node_id))
-        for node in self.nodes.values():
-            node.nmt.send_command(p.NmtCommand.START)
+        for node_id in self.nodes:
+            self._nmt(node_id, p.NmtCommand.START)
         return infos
 
     def _configure_one(self, node_id: int) -> DriveInfo:
@@ -103,6 +104,10 @@ class DriveMaster:
             (p.OD_QUICK_STOP_OPTION, 0, "<h", m.quick_stop_option, "quick stop option"),
             (p.OD_ABORT_CONNECTION_OPTION, 0, "<h", m.abort_connection_option,
              "abort connection option"),
+            # The SYNC carries a counter and the drive's TPDO echoes it (cia402's docstring):
+            # a drive that cannot aborts here, before it ever moves.
+            (p.OD_SYNC_COUNTER_OVERFLOW, 0, "<B", p.SYNC_COUNTER_OVERFLOW,
+             "synchronous counter overflow value"),
         ]  # fmt: skip
         for index, sub, fmt, value, name in writes:
             self._interrupted()
@@ -159,28 +164,44 @@ class DriveMaster:
                 return False
         return True
 
-    def disable_all(self) -> None:
-        """Best effort, for a start-up cut short: disable voltage on every drive, then NMT stop.
+    def disable_all(self) -> list[str]:
+        """Best effort, for a start-up cut short: disable voltage on every drive start-up
+        touched, then NMT stop; returns what failed, one line each.
 
         Every drive is tried even when one does not answer; nothing here raises.
         """
-        for node_id in self.nodes:
-            with contextlib.suppress(DriveError):
+        failed = []
+        for node_id in sorted(self.touched):
+            try:
                 self.write_controlword(node_id, p.CONTROLWORD[p.Command.DISABLE_VOLTAGE])
-        self.nmt_stop()
+            except DriveError as exc:
+                failed.append(str(exc))
+        return failed + self.nmt_stop(sorted(self.touched))
 
-    def nmt_stop(self) -> None:
-        """NMT stop to every drive: PDOs off, the drive quiet but for its heartbeat."""
-        for node in self.nodes.values():
-            node.nmt.send_command(p.NmtCommand.STOP)
+    def nmt_stop(self, node_ids: list[int] | None = None) -> list[str]:
+        """NMT stop to every drive (or to `node_ids`): PDOs off, the drive quiet but for its
+        heartbeat. Best effort, drive by drive; returns the sends that failed, one line each."""
+        failed = []
+        for node_id in self.nodes if node_ids is None else node_ids:
+            try:
+                self.nodes[node_id].nmt.send_command(p.NmtCommand.STOP)
+            except (can.CanError, OSError) as exc:
+                failed.append(f"drive {node_id}: NMT stop not sent: {exc}")
+        return failed
 
-    # --- SDO with one-line errors ----------------------------------------------------------
+    # --- NMT and SDO with one-line errors --------------------------------------------------
+    def _nmt(self, node_id: int, command: p.NmtCommand) -> None:
+        try:
+            self.nodes[node_id].nmt.send_command(command)
+        except (can.CanError, OSError) as exc:
+            raise DriveError(f"drive {node_id}: NMT {command.name} not sent: {exc}") from None
+
     def _download(
         self, node_id: int, index: int, sub: int, fmt: str, value: int, name: str
     ) -> None:
         try:
             self.nodes[node_id].sdo.download(index, sub, struct.pack(fmt, value))
-        except (SdoError, can.CanError, struct.error) as exc:
+        except (SdoError, can.CanError, OSError, struct.error) as exc:
             raise DriveError(
                 f"drive {node_id}: SDO write of {name} (0x{index:04X}:{sub}) failed: {exc}"
             ) from None
@@ -189,7 +210,7 @@ class DriveMaster:
         try:
             data = self.nodes[node_id].sdo.upload(index, sub)
             value: int = struct.unpack_from(fmt, data)[0]
-        except (SdoError, can.CanError, struct.error) as exc:
+        except (SdoError, can.CanError, OSError, struct.error) as exc:
             raise DriveError(
                 f"drive {node_id}: SDO read of {name} (0x{index:04X}:{sub}) failed: {exc}"
             ) from None

@@ -1,20 +1,31 @@
 """The cyclic loop: the one place that owns time, sends SYNC and decides deadlines.
 
-Each cycle: wait for the cycle's deadline (real time: sleep until shortly before it, then spin;
-lockstep: none), send SYNC, collect every drive's TPDO within the feedback deadline, step the
-controller on the encoder counts, check the step against the safety limits, send each drive its
-RPDO. The loop alone reads the bus while it runs, so every frame (TPDO, EMCY, heartbeat) is seen
-in order by one thread. Every way out of the cycles ends in `shut_down`: zero torque and quick
-stop at once, then disable voltage.
+Each cycle is read -> update -> write: housekeeping (frames that came since the last cycle,
+heartbeats, signals, a remote stop, the gap since the last used sample), wait for the cycle's
+deadline (`vfc_hil.schedule`), send SYNC, collect every drive's TPDO that answers this SYNC
+within the feedback deadline, step the controller on the encoder counts, check the step
+against the safety limits, send each drive its RPDO. The loop alone reads the bus while it
+runs, so every frame (TPDO, EMCY, heartbeat, anyone else's) is seen in order by one thread.
 
-Faults and what they become: missing TPDOs are tolerated for `max_missed_cycles` consecutive
-cycles (counted, the drives hold their last torque), then stop the run; a malformed frame from a
-drive is counted and ignored (a malformed TPDO counts as a missing one), and stops the run when
-malformed frames keep coming for more than `max_malformed_cycles` consecutive cycles; a frame
-from any other node is counted and ignored. An EMCY, a drive heartbeat silent for longer than
-its timeout or reporting another NMT state, a statusword outside OPERATION ENABLED, a breach of
-the safety limits, a remote stop, SIGINT and SIGTERM stop the run at once (a signal at the start
-of the next cycle: it is noted, never raised inside a send, see `vfc_hil.signals`).
+Every way out of the cycles, whatever raised (a fault, a signal, a `CanError`, a full disk, a
+bug), runs `shut_down` before anything else: zero torque and quick stop at once, then disable
+voltage, frame by frame, best effort; then the way out is described in the `LoopResult` (a bug
+keeps its exception, for the caller to show once the drives are stopped).
+
+Which feedback is used: a TPDO counts for this cycle only if its statusword echoes this SYNC's
+counter (`cia402.echoed_counter`); a late answer to an earlier SYNC is counted and dropped, and
+a second answer to one SYNC is someone else's. A sample is used only if the acceleration it
+implies is one the arm can make (`safety.SamplePlausibility`), and its torque is bounded in its
+change per cycle (`safety.TorqueSlew`). Missing and refused samples are tolerated for
+`max_missed_cycles` consecutive cycles (the drives hold their last torque), and the time without
+a used sample is bounded by `max_gap_s` whatever caused it.
+
+Traffic only a third party could send (a SYNC, an RPDO to our drives: a bus does not deliver a
+node its own frames), torque actual that disagrees with what was commanded, error frames that
+keep coming and a bus out of error active each stop the run, as do an EMCY, a drive heartbeat
+silent or in another NMT state, a statusword outside OPERATION ENABLED, a breach of the safety
+limits, a remote stop, SIGINT and SIGTERM (a signal at the next check: it is noted, never raised
+inside a send, see `vfc_hil.signals`).
 """
 
 from __future__ import annotations
@@ -35,9 +46,10 @@ from .fields import VelocityField
 from .frames import frame
 from .histogram import DurationHistogram
 from .protocols import cia402 as p
-from .safety import SafetyMonitor
+from .safety import SafetyMonitor, SamplePlausibility, TorqueSlew
 from .samplelog import SampleLog
-from .signals import NotedSignal, Terminated, signals_noted
+from .schedule import Schedule
+from .signals import NotedSignal, Stalled, Terminated, signals_noted
 
 
 class Telemetry(Protocol):
@@ -62,6 +74,7 @@ ENABLE = p.CONTROLWORD[p.Command.ENABLE_OPERATION]
 QUICK_STOP = p.CONTROLWORD[p.Command.QUICK_STOP]
 DISABLE_VOLTAGE = p.CONTROLWORD[p.Command.DISABLE_VOLTAGE]
 ENABLED_MASK, ENABLED_VALUE = p.STATUSWORD_PATTERN[p.State.OPERATION_ENABLED]
+COUNTER_BITS = 7  # the part of the SYNC counter a TPDO echoes
 
 
 class LoopStop(Exception):
@@ -70,6 +83,14 @@ class LoopStop(Exception):
 
 class FeedbackMissing(LoopStop):
     """Not every TPDO of this cycle arrived by its deadline."""
+
+
+class BusFault(LoopStop):
+    """The CAN bus refused a send or a receive (python-can's CanError, an OSError)."""
+
+
+class LogFault(LoopStop):
+    """The sample log could not be written (a full disk)."""
 
 
 @dataclass
@@ -84,7 +105,7 @@ class Timing:
     deadline_misses: int = 0  # cycles without feedback in time, or whose RPDOs left late
     feedback_misses: int = 0  # cycles skipped for want of a TPDO within the deadline
     uncertain_syncs: int = 0  # cycles whose SYNC took too long to send: no sample taken
-    resync_cycles: int = 0  # first cycles after a feedback miss: no sample taken (see _cycles)
+    implausible_samples: int = 0  # samples refused for the acceleration they imply
     skipped_cycles: int = 0  # deadlines skipped after the loop itself overran whole periods
     loop_s: float = 0.0  # wall-clock time of the cyclic phase, first SYNC to last RPDO
 
@@ -96,11 +117,13 @@ class FrameCounts:
     malformed: int = 0  # from a drive's COB-ID, but of the wrong length or content: ignored
     unexpected: int = 0  # from any other COB-ID (another node on the bus): ignored
     error_frames: int = 0  # CAN error frames the interface delivered
+    late_tpdos: int = 0  # answers to an earlier SYNC than the one being collected: dropped
+    torque_steps_limited: int = 0  # cycles in which limits.torque_step_nm bounded the torque
 
 
 @dataclass
 class LoopResult:
-    outcome: str  # completed | stopped | interrupted
+    outcome: str  # completed | stopped | interrupted | error (a bug: see `error`)
     stop_reason: str | None
     cycles: int
     timing: Timing
@@ -110,6 +133,9 @@ class LoopResult:
     stop_t: float | None = None  # that cycle's time in the log's time base (s from the start)
     frames: FrameCounts = field(default_factory=FrameCounts)
     heard_after_stop: frozenset[int] = frozenset()  # drives that answered the stop's SYNCs
+    error: BaseException | None = None  # the bug that ended the cycles, raised again by the caller
+    stop_failures: tuple[str, ...] = ()  # frames of the stop that could not be sent
+    bus_blocked: bool = False  # a send of the stop blocked: the bus cannot carry frames now
 
 
 @dataclass(frozen=True)
@@ -126,8 +152,29 @@ class LoopSettings:
     max_missed_cycles: int
     heartbeat_timeout_s: float  # a drive's heartbeat silent this long stops the run
     max_malformed_cycles: int
-    sync_send_tolerance_s: float = math.inf  # real time: see `_cycles`
+    sync_send_tolerance_s: float = math.inf  # real time: see `_sync`
     min_sync_gap_s: float = 0.0  # real time: a deadline nearer the last SYNC is skipped
+    send_timeout_s: float | None = None  # every send waits at most this long for the bus
+    max_gap_s: float = math.inf  # longer without a used sample stops the run
+    stall_s: float | None = None  # the watchdog's bound on a call that blocks
+    max_error_frame_cycles: int = 2**31  # consecutive cycles with an error frame tolerated
+    torque_actual_tolerance_permille: int | None = None  # None: torque actual is not checked
+    shutdown_wait_s: float = 0.1  # the stop waits at most this long for each SYNC's answers
+
+
+@dataclass
+class CycleState:
+    """What one cycle hands the next: counters of the fault rules and the last sample's time."""
+
+    cycle: int = -1
+    missed: int = 0  # consecutive cycles without a usable sample
+    malformed: int = 0  # consecutive cycles in which a drive sent a malformed frame
+    error_frames: int = 0  # consecutive cycles in which the bus delivered an error frame
+    gap: int = 1  # periods since the last sample the controller saw
+    last_sample_sync: float | None = None  # real time: when that sample's SYNC left
+    last_sample_at: float = 0.0  # the loop's clock at the last used sample (or the start)
+    last_sync: float | None = None  # real time: when the last SYNC left
+    next_status: float = 0.0
 
 
 class CyclicLoop:
@@ -146,9 +193,12 @@ class CyclicLoop:
         telemetry: Telemetry | None = None,
         safety: SafetyMonitor | None = None,
         signals: NotedSignal | None = None,
+        plausibility: SamplePlausibility | None = None,
+        slew: TorqueSlew | None = None,
     ) -> None:
         self.bus = bus
         self.signals = signals  # noted by the caller (the service's, from start-up on) or by run
+        self._signals = signals or NotedSignal()
         self.s = settings
         self.controller = controller
         self.field = field
@@ -158,101 +208,163 @@ class CyclicLoop:
         self.status = status
         self.telemetry = telemetry
         self.safety = safety
+        self.plausibility = plausibility
+        self.slew = slew
         self.timing = Timing()
         self.frames = FrameCounts()
         self.statuswords: dict[int, int] = {d.node_id: 0 for d in drives}
         self._unwrap = [p.PositionUnwrapper() for _ in drives]
         self._tpdo_index = {p.TPDO1_BASE + d.node_id: i for i, d in enumerate(drives)}
+        self._rpdo_node = {p.RPDO1_BASE + d.node_id: d.node_id for d in drives}
         self._emcy_node = {p.EMCY_BASE + d.node_id: d.node_id for d in drives}
         self._heartbeat_node = {p.HEARTBEAT_BASE + d.node_id: d.node_id for d in drives}
         self._heartbeat_seen: dict[int, float] = {}  # node id -> the loop's clock at its last one
         self._malformed_seen = False  # a malformed frame arrived in this cycle
+        self._error_frame_seen = False  # an error frame arrived in this cycle
         self.heard_after_stop: set[int] = set()  # drives whose TPDO came during shut_down
         self._next_heartbeat = 0.0  # the loop's clock when its own heartbeat is next due
-        self._sync = frame(p.SYNC_ID)
+        self._counter = 0  # the counter of the last SYNC sent (0: none yet)
+        self._syncs = [
+            frame(p.SYNC_ID, p.encode_sync(c)) for c in range(1, p.SYNC_COUNTER_OVERFLOW + 1)
+        ]
+        # Per counter value: the cycle of the last SYNC sent with it, and for each drive the
+        # cycle of the last such SYNC it answered (a second answer is someone else's).
+        self._sent_in = [-1] * (COUNTER_BITS + 1)
+        self._answered_in = [[-2] * (COUNTER_BITS + 1) for _ in drives]
+        self._commanded = [0] * len(drives)  # per mille in the last RPDO each drive received
+        self._unanswered = [0] * len(drives)  # consecutive SYNCs each drive did not answer
+        self._stop_failures: list[str] = []
+        self._t0 = 0.0  # the loop's clock at t = 0 of the log: the start of the cyclic phase
+        self._bus_blocked = False
         self._heartbeat = frame(
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
         )
         self._rpdo = [frame(p.RPDO1_BASE + d.node_id, bytes(4)) for d in drives]
 
-    # --- one cycle's pieces ------------------------------------------------------------------
-    def _wait_until(self, deadline: float) -> None:
-        clock = self.clock
-        coarse = deadline - self.s.spin_s - clock()
-        if coarse > 0.0:
-            time.sleep(coarse)
-        while clock() < deadline:
-            pass
+    # --- the bus: every send and receive bounded, every failure a fault ----------------------
+    def _send(self, msg: can.Message, what: str) -> None:
+        try:
+            self.bus.send(msg, self.s.send_timeout_s)
+        except (can.CanError, OSError) as exc:
+            raise BusFault(f"CAN bus: the {what} could not be sent: {exc}") from None
 
-    def _collect(self, cycle: int, until: float) -> list[tuple[int, int, int]]:
-        """Every drive's TPDO of this cycle (statusword, position, torque), or LoopStop."""
-        got = self._collect_some(until)
-        if None in got:
-            absent = [d.node_id for d, g in zip(self.drives, got, strict=True) if g is None]
-            names = ", ".join(str(n) for n in absent)
-            raise FeedbackMissing(f"no TPDO from drive {names} at cycle {cycle}")
-        return got  # type: ignore[return-value]
+    def _recv(self, timeout: float) -> can.Message | None:
+        try:
+            return self.bus.recv(timeout)
+        except (can.CanError, OSError) as exc:
+            raise BusFault(f"CAN bus: receive failed: {exc}") from None
 
+    def _beat(self, now: float) -> None:
+        """The service's heartbeat, every heartbeat_period_s while the loop runs or waits."""
+        self._send(self._heartbeat, "service's heartbeat")
+        self._next_heartbeat = now + self.s.heartbeat_period_s
+
+    def _send_sync(self, cycle: int) -> int:
+        """The next SYNC, with its counter; returns the counter's bits a TPDO echoes."""
+        self._counter = p.next_sync_counter(self._counter)
+        bits = self._counter & COUNTER_BITS
+        self._sent_in[bits] = cycle
+        self._send(self._syncs[self._counter - 1], "SYNC")
+        return bits
+
+    def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
+        for i, (msg, permille) in enumerate(zip(self._rpdo, torques_permille, strict=True)):
+            msg.data = bytearray(p.encode_rpdo(controlword, permille))
+            self._send(msg, f"RPDO to drive {self.drives[i].node_id}")
+            self._commanded[i] = permille
+
+    # --- frames ------------------------------------------------------------------------------
     def _collect_some(
-        self, until: float, stopping: bool = False
+        self, bits: int, until: float, stopping: bool = False
     ) -> list[tuple[int, int, int] | None]:
-        """The TPDOs that arrive by `until`, None for each drive whose did not. While stopping,
-        another fault (an EMCY, a heartbeat) is already being handled: it does not cut the
-        wait short, or the healthy drives' stop would go unconfirmed."""
+        """The TPDOs that answer the SYNC whose counter ends in `bits` and arrive by `until`,
+        None for each drive whose did not. While stopping, another fault (an EMCY, a
+        heartbeat) is already being handled: it does not cut the wait short, or the healthy
+        drives' stop would go unconfirmed."""
         got: list[tuple[int, int, int] | None] = [None] * len(self.drives)
         missing = len(self.drives)
-        recv = self.bus.recv
         clock = self.clock
+        signals = self._signals
         while missing:
             now = clock()
+            if not stopping:
+                signals.beat()
+                signals.check()
             if now >= self._next_heartbeat:
                 self._beat(now)
             # The wait stops for the heartbeat: a long one (lockstep) must not silence it, or
             # the drives' consumers would take a patient master for a dead one.
             wait = min(until, self._next_heartbeat) - now
-            msg = recv(wait if wait > 0.0 else 0.0)
+            msg = self._recv(wait if wait > 0.0 else 0.0)
             if msg is None:
                 if clock() >= until:
                     return got
                 continue
             cob = msg.arbitration_id
             i = self._tpdo_index.get(cob)
-            if i is not None:
-                try:
-                    tpdo = p.decode_tpdo(msg.data)
-                except ValueError:
-                    self.frames.malformed += 1  # as if it had not come
-                    self._malformed_seen = True
-                    continue
-                if got[i] is None:
-                    missing -= 1
-                got[i] = tpdo
-            elif stopping:
-                with contextlib.suppress(LoopStop):
+            if i is None:
+                if stopping:
+                    with contextlib.suppress(LoopStop):
+                        self._other_frame(cob, msg)
+                else:
                     self._other_frame(cob, msg)
-            else:
-                self._other_frame(cob, msg)
+                continue
+            tpdo = self._tpdo(i, msg)
+            if tpdo is None:
+                continue
+            echo = p.echoed_counter(tpdo[0])
+            if echo != bits or got[i] is not None:
+                if stopping:
+                    with contextlib.suppress(LoopStop):
+                        self._stale_tpdo(i, echo)
+                else:
+                    self._stale_tpdo(i, echo)
+                continue
+            got[i] = tpdo
+            self._answered_in[i][bits] = self._sent_in[bits]
+            missing -= 1
         return got
 
-    def _beat(self, now: float) -> None:
-        """The service's heartbeat, every heartbeat_period_s while the loop runs or waits."""
-        self.bus.send(self._heartbeat)
-        self._next_heartbeat = now + self.s.heartbeat_period_s
+    def _tpdo(self, i: int, msg: can.Message) -> tuple[int, int, int] | None:
+        try:
+            return p.decode_tpdo(msg.data)
+        except ValueError:
+            self.frames.malformed += 1  # as if it had not come
+            self._malformed_seen = True
+            return None
+
+    def _stale_tpdo(self, i: int, echo: int) -> None:
+        """A TPDO that does not answer the SYNC being collected: the late answer to an earlier
+        SYNC (dropped), or a second answer to one its drive answered already (someone else on
+        the bus speaks as the drive)."""
+        if self._answered_in[i][echo] == self._sent_in[echo]:
+            raise LoopStop(
+                f"drive {self.drives[i].node_id}: a second TPDO for one SYNC (counter "
+                f"...{echo}): another node on the bus sends as the drive"
+            )
+        self.frames.late_tpdos += 1
 
     def _drain(self) -> None:
-        """Take what arrived since the last cycle: late TPDOs of a missed cycle are stale and
-        dropped, EMCY and heartbeats are handled. (A TPDO later than the next SYNC could not be
-        told from a fresh one: drives answer within their synchronous window, and the cycle
-        after a miss gives no sample.)"""
-        recv = self.bus.recv
-        while (msg := recv(0.0)) is not None:
+        """Take what arrived since the last cycle: late TPDOs are dropped (or are a second
+        answer: a fault), EMCY and heartbeats are handled."""
+        while (msg := self._recv(0.0)) is not None:
             cob = msg.arbitration_id
-            if cob not in self._tpdo_index:
+            i = self._tpdo_index.get(cob)
+            if i is None:
                 self._other_frame(cob, msg)
+                continue
+            tpdo = self._tpdo(i, msg)
+            if tpdo is not None:
+                self._stale_tpdo(i, p.echoed_counter(tpdo[0]))
 
     def _other_frame(self, cob: int, msg: can.Message) -> None:
         """A frame other than a TPDO: an EMCY stops the run, a heartbeat is noted (or stops the
-        run if the drive left OPERATIONAL); anything else is counted and ignored."""
+        run if the drive left OPERATIONAL), a SYNC or an RPDO to our drives is a third party's
+        and stops it; anything else is counted and ignored."""
+        if msg.is_error_frame:
+            self.frames.error_frames += 1
+            self._error_frame_seen = True
+            return
         node = self._heartbeat_node.get(cob)
         if node is not None:
             try:
@@ -265,12 +377,19 @@ class CyclicLoop:
                 raise LoopStop(f"drive {node}: its heartbeat reports NMT {state.name}")
             self._heartbeat_seen[node] = self.clock()
             return
+        if cob == p.SYNC_ID:
+            raise LoopStop(
+                "CAN bus: a SYNC the service did not send: another SYNC producer on the bus"
+            )
+        node = self._rpdo_node.get(cob)
+        if node is not None:
+            raise LoopStop(
+                f"CAN bus: an RPDO to drive {node} that the service did not send "
+                f"({bytes(msg.data).hex()}): another node commands the drive"
+            )
         node = self._emcy_node.get(cob)
         if node is None:
-            if msg.is_error_frame:
-                self.frames.error_frames += 1
-            else:
-                self.frames.unexpected += 1
+            self.frames.unexpected += 1
             return
         try:
             emcy = p.Emergency.decode(msg.data)
@@ -284,6 +403,124 @@ class CyclicLoop:
                 f"(error register 0x{emcy.error_register:02X})"
             )
 
+    # --- the loop ----------------------------------------------------------------------------
+    def run(self) -> LoopResult:
+        """Run every cycle, then stop the drives, whatever ended the cycles."""
+        t0 = self._t0 = self.clock()
+        with contextlib.ExitStack() as stack:
+            if self.signals is None:
+                self._signals = stack.enter_context(signals_noted())
+            self._signals.watch_stalls(self.s.stall_s)
+            st = CycleState(last_sample_at=t0)
+            ended: BaseException | None = None
+            try:
+                self._cycles(t0, st)
+            except BaseException as exc:  # every way out, a bug's too
+                ended = exc
+            stopped_at = self.clock()
+            self.shut_down()  # before anything else
+            self.timing.loop_s = stopped_at - t0
+            return self._result(ended, st, t0, stopped_at)
+
+    def _result(
+        self, ended: BaseException | None, st: CycleState, t0: float, stopped_at: float
+    ) -> LoopResult:
+        """What ended the cycles, described once the drives are stopped."""
+        error = None
+        if ended is None:
+            outcome, reason = "completed", None
+        elif isinstance(ended, (LoopStop, Stalled)):
+            outcome, reason = "stopped", str(ended)
+        elif isinstance(ended, ArithmeticError):  # a singular Jacobian, the field's centre
+            outcome, reason = "stopped", f"{ended} at cycle {max(st.cycle, 0)}"
+        elif isinstance(ended, KeyboardInterrupt):
+            outcome = "interrupted"
+            reason = "terminated (SIGTERM)" if isinstance(ended, Terminated) else "interrupted"
+        else:
+            outcome, error = "error", ended
+            reason = f"internal error: {type(ended).__name__}: {ended}"
+        frames = self.frames
+        if self.slew is not None:
+            frames.torque_steps_limited = self.slew.limited
+        common: dict[str, Any] = {
+            "timing": self.timing,
+            "statuswords": dict(self.statuswords),
+            "frames": frames,
+            "heard_after_stop": frozenset(self.heard_after_stop),
+            "error": error,
+            "stop_failures": tuple(self._stop_failures),
+            "bus_blocked": self._bus_blocked,
+        }
+        if outcome == "completed":
+            return LoopResult(outcome, None, self.s.cycles, **common)
+        cycle = min(max(st.cycle, 0), self.s.cycles)
+        t = cycle * self.s.period_s if self.s.lockstep else stopped_at - t0
+        return LoopResult(outcome, reason, cycle, stopped_at=stopped_at, stop_cycle=cycle,
+                          stop_t=t, **common)  # fmt: skip
+
+    def _cycles(self, t0: float, st: CycleState) -> None:
+        s = self.s
+        clock = self.clock
+        timing = self.timing
+        schedule = Schedule(t0, s.period_s, s.cycles, s.lockstep, s.min_sync_gap_s)
+        self._heartbeat_seen = {d.node_id: t0 for d in self.drives}  # heard during start-up
+        while True:
+            st.cycle = schedule.cycle + 1  # what housekeeping finds stops this cycle's torque
+            self._housekeeping(st)
+            slot = schedule.next(clock(), st.last_sync)
+            if slot is None:
+                return
+            st.cycle = slot.cycle
+            if slot.skipped:
+                # They are misses, and a gap in the log.
+                timing.deadline_misses += slot.skipped
+                timing.skipped_cycles += slot.skipped
+                st.gap += slot.skipped
+            self._check_gap(st)
+            if not s.lockstep:
+                self._wait_until(slot.deadline)
+            self._cycle(st, slot.deadline)
+
+    def _housekeeping(self, st: CycleState) -> None:
+        """Between cycles: what came since the last one, the heartbeats, a signal, a remote
+        stop, the bus's state."""
+        s = self.s
+        self._signals.beat()
+        self._drain()
+        self._check_heartbeats(self.clock())
+        st.malformed = st.malformed + 1 if self._malformed_seen else 0
+        self._malformed_seen = False
+        if st.malformed > s.max_malformed_cycles:
+            raise LoopStop(
+                f"malformed frames from the drives in {st.malformed} consecutive cycles "
+                f"({self.frames.malformed} in all)"
+            )
+        st.error_frames = st.error_frames + 1 if self._error_frame_seen else 0
+        self._error_frame_seen = False
+        if st.error_frames > s.max_error_frame_cycles:
+            raise LoopStop(
+                f"CAN bus: error frames in {st.error_frames} consecutive cycles "
+                f"({self.frames.error_frames} in all)"
+            )
+        state = self.bus.state
+        if state is not can.BusState.ACTIVE:
+            raise LoopStop(f"CAN bus: the controller is {state.name.lower()}, not error active")
+        self._signals.check()
+        tel = self.telemetry
+        if tel is not None and tel.stop_requested.is_set():
+            raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
+
+    def _check_gap(self, st: CycleState) -> None:
+        """Too long without a used sample, whatever caused it (a stall, a flood, skips)."""
+        s = self.s
+        gap_s = st.gap * s.period_s if s.lockstep else self.clock() - st.last_sample_at
+        if gap_s > s.max_gap_s:
+            raise LoopStop(
+                f"no sample used for {gap_s * 1e3:.0f} ms (loop.max_gap_s "
+                f"{s.max_gap_s * 1e3:.0f} ms) at cycle {st.cycle}: the loop stalled or the bus "
+                "did not carry the feedback"
+            )
+
     def _check_heartbeats(self, now: float) -> None:
         timeout = self.s.heartbeat_timeout_s
         for node, seen in self._heartbeat_seen.items():
@@ -293,241 +530,223 @@ class CyclicLoop:
                     f"timeout {timeout * 1e3:.0f} ms)"
                 )
 
-    def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
-        send = self.bus.send
-        for msg, permille in zip(self._rpdo, torques_permille, strict=True):
-            msg.data = bytearray(p.encode_rpdo(controlword, permille))
-            send(msg)
+    def _wait_until(self, deadline: float) -> None:
+        clock = self.clock
+        coarse = deadline - self.s.spin_s - clock()
+        if coarse > 0.0:
+            time.sleep(coarse)
+        while clock() < deadline:
+            pass
 
-    # --- the loop ----------------------------------------------------------------------------
-    def run(self) -> LoopResult:
-        """Run every cycle, then stop the drives, whatever ended the cycles."""
-        t0 = self.clock()
-        with contextlib.ExitStack() as stack:
-            signals = self.signals or stack.enter_context(signals_noted())
-            try:
-                return self._cycles(t0, signals)
-            finally:
-                self.timing.loop_s = self.clock() - t0
+    def _miss(self, st: CycleState, reason: str, lateness: float) -> None:
+        """A cycle without a usable sample: no RPDO goes out, each drive holds its last torque;
+        one too many in a row stops the run."""
+        st.missed += 1
+        st.gap += 1
+        self.timing.lateness.add(lateness)
+        if st.missed > self.s.max_missed_cycles:
+            raise FeedbackMissing(f"{reason} ({st.missed} consecutive cycles)")
+        if st.missed == 1 and self.telemetry is not None:
+            self.telemetry.event("fault", f"tolerated: {reason}", cycle=st.cycle)
 
-    def _cycles(self, t0: float, signals: NotedSignal) -> LoopResult:
+    def _cycle(self, st: CycleState, deadline: float) -> None:
         s = self.s
-        period = s.period_s
         clock = self.clock
         timing = self.timing
-        rated = [d.rated_torque_nm for d in self.drives]
-        field_error = self.field.contour_error
-        next_status = 0.0
-        missed = 0  # consecutive cycles without complete feedback from the drives
-        after_miss = False  # the previous cycle's feedback was missing
-        malformed = 0  # consecutive cycles in which a drive sent a malformed frame
-        gap = 1  # periods since the last sample the controller saw (lockstep)
-        last_sample_sync: float | None = None  # real time: when that sample's SYNC left
-        last_sync: float | None = None  # real time: when the last SYNC left
-        safety = self.safety
-        self._heartbeat_seen = {d.node_id: t0 for d in self.drives}  # heard during start-up
-        cycle = -1
-        try:
-            tel = self.telemetry
-            while cycle + 1 < s.cycles:
-                cycle += 1
-                deadline = t0 + cycle * period
-                self._drain()
-                self._check_heartbeats(clock())
-                if self._malformed_seen:
-                    self._malformed_seen = False
-                    malformed += 1
-                    if malformed > s.max_malformed_cycles:
-                        raise LoopStop(
-                            f"malformed frames from the drives in {malformed} consecutive cycles "
-                            f"({self.frames.malformed} in all)"
-                        )
-                else:
-                    malformed = 0
-                signals.check()
-                if tel is not None and tel.stop_requested.is_set():
-                    raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
-                if not s.lockstep:
-                    behind = int((clock() - deadline) // period)
-                    if behind > 0:
-                        # Overran by whole periods (the process or the machine stalled): skip
-                        # those deadlines rather than send a burst of SYNCs whose feedback
-                        # windows are already over. They are misses, and a gap in the log.
-                        behind = min(behind, s.cycles - 1 - cycle)
-                        timing.deadline_misses += behind
-                        timing.skipped_cycles += behind
-                        gap += behind
-                        cycle += behind
-                        deadline = t0 + cycle * period
-                    if (
-                        last_sync is not None
-                        and deadline - last_sync < s.min_sync_gap_s
-                        and cycle + 1 < s.cycles
-                    ):
-                        # The last SYNC left late, nearly on this deadline: skip it rather than
-                        # send two SYNCs a fraction of a period apart, an interval too short
-                        # for an Euler velocity that any timing error would not swamp.
-                        timing.deadline_misses += 1
-                        timing.skipped_cycles += 1
-                        gap += 1
-                        cycle += 1
-                        deadline = t0 + cycle * period
-                    self._wait_until(deadline)
-                t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
-                self.bus.send(self._sync)
-                last_sync = t_sync
-                # The drives latch their encoders when the SYNC reaches the bus, somewhere in
-                # this send. If it took long (the thread was preempted), that instant is not
-                # known well enough for the Euler velocity over the SYNC interval: the sample
-                # is dropped like a missing one, and the next one spans the gap. (A virtual bus
-                # with the embedded arm answers inside the send: a slow answer costs it too.)
-                uncertain = not s.lockstep and clock() - t_sync > s.sync_send_tolerance_s
-                if s.lockstep:
-                    deadline = t_sync
-                lateness = t_sync - deadline
-                if t_sync >= self._next_heartbeat:
-                    self._beat(t_sync)
-                try:
-                    frames = self._collect(cycle, deadline + s.feedback_timeout_s)
-                except FeedbackMissing as miss:
-                    # No RPDO goes out: each drive holds its last torque for this cycle.
-                    missed += 1
-                    gap += 1
-                    timing.feedback_misses += 1
-                    timing.deadline_misses += 1
-                    timing.lateness.add(lateness)
-                    after_miss = True
-                    if missed > s.max_missed_cycles:
-                        raise LoopStop(f"{miss} ({missed} consecutive cycles)") from None
-                    if missed == 1 and tel is not None:
-                        tel.event("fault", f"tolerated: {miss}", cycle=cycle)
-                    continue
-                t_in = clock()
-                counts = []
-                for i, (sw, pos, _) in enumerate(frames):
-                    self.statuswords[self.drives[i].node_id] = sw
-                    if sw & ENABLED_MASK != ENABLED_VALUE:
-                        state = _state(sw)
-                        raise LoopStop(
-                            f"drive {self.drives[i].node_id} left operation enabled: "
-                            f"'{state.value if state else 'no CiA 402 state'}' "
-                            f"(statusword 0x{sw:04X}) at cycle {cycle}"
-                        )
-                    counts.append(self._unwrap[i](pos))
-                # A TPDO carries no cycle counter: after a miss, a late answer to the missed SYNC
-                # that arrives after this one's passes for this cycle's, half a velocity now
-                # and double the next. So the first cycle after a miss gives no sample either;
-                # its stragglers are drained before the next SYNC.
-                resync, after_miss = after_miss, False
-                if resync:
-                    # Feedback came, so the miss streak does not grow; the drives hold torque.
-                    gap += 1
-                    timing.resync_cycles += 1
-                    timing.lateness.add(lateness)
-                    continue
-                if uncertain:
-                    # Like a missing TPDO, without the lateness: the drives hold their torque.
-                    missed += 1
-                    gap += 1
-                    timing.uncertain_syncs += 1
-                    timing.lateness.add(lateness)
-                    if missed > s.max_missed_cycles:
-                        raise LoopStop(
-                            f"SYNC of cycle {cycle} took too long to send, no sample "
-                            f"({missed} consecutive cycles)"
-                        )
-                    continue
-                if s.lockstep or last_sample_sync is None:
-                    periods: float = gap
-                else:
-                    periods = (t_sync - last_sample_sync) / period
-                last_sample_sync = t_sync
-                step = self.controller.step((counts[0], counts[1]), periods)
-                missed = 0
-                gap = 1
-                tau = step.tau
-                breach = safety.check(step) if safety is not None else None
-                if breach is not None or not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
-                    # Logged with the torque that now goes out: none.
-                    stopped = step._replace(tau=(0.0, 0.0))
-                    t = cycle * period if s.lockstep else t_sync - t0
-                    x = stopped.x
-                    speed = math.hypot(step.xd[0], step.xd[1])
-                    self.log.append(t, cycle, stopped, field_error(x[0], x[1]), speed)
-                    raise LoopStop(f"{breach or f'non-finite torque {tau}'} at cycle {cycle}")
-                permille = [p.torque_to_permille(tau[i], rated[i]) for i in range(len(rated))]
-                self._send_rpdos(ENABLE, permille)
-                t_out = clock()
-                timing.lateness.add(lateness)
-                timing.feedback.add(t_in - t_sync)
-                timing.compute.add(t_out - t_in)
-                if not s.lockstep and t_out > deadline + period:
-                    timing.deadline_misses += 1
-                sent = step._replace(
-                    tau=(
-                        p.permille_to_torque(permille[0], rated[0]),
-                        p.permille_to_torque(permille[1], rated[1]),
-                    )
+        cycle = st.cycle
+        t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
+        bits = self._send_sync(cycle)
+        st.last_sync = t_sync
+        # The drives latch their encoders when the SYNC reaches the bus, somewhere in this
+        # send. If it took long (the thread was preempted), that instant is not known well
+        # enough for the Euler velocity over the SYNC interval: the sample is dropped like a
+        # missing one, and the next one spans the gap. (A virtual bus with the embedded arm
+        # answers inside the send: a slow answer costs it too.)
+        uncertain = not s.lockstep and clock() - t_sync > s.sync_send_tolerance_s
+        if s.lockstep:
+            deadline = t_sync
+        lateness = t_sync - deadline
+        if t_sync >= self._next_heartbeat:
+            self._beat(t_sync)
+        got = self._collect_some(bits, deadline + s.feedback_timeout_s)
+        unanswered = self._unanswered
+        for i, tpdo in enumerate(got):
+            unanswered[i] = unanswered[i] + 1 if tpdo is None else 0
+            if unanswered[i] > p.MAX_UNANSWERED_SYNCS:
+                raise FeedbackMissing(
+                    f"drive {self.drives[i].node_id} answered none of {unanswered[i]} SYNCs in "
+                    f"a row (cycle {cycle}): its next answer could pass for a later SYNC's"
                 )
-                t = cycle * period if s.lockstep else t_sync - t0
-                e_c = field_error(step.x[0], step.x[1])
-                speed = math.hypot(step.xd[0], step.xd[1])
-                self.log.append(t, cycle, sent, e_c, speed)
-                if tel is not None:
-                    words = self.statuswords
-                    tel.offer((t, cycle, *step.q, *step.qd, *step.x, *step.xd, *step.v, e_c,
-                               speed, *sent.tau, lateness, *words.values()))  # fmt: skip
-                if t_out >= next_status:
-                    next_status = t_out + s.status_interval_s
-                    if self.status is not None:
-                        self.status(t, step, e_c, lateness)
-                    if tel is not None:
-                        tel.update_status(
-                            state="running", cycle=cycle, t=t, e_c=e_c, speed=speed,
-                            tau=list(sent.tau), deadline_misses=timing.deadline_misses,
-                        )  # fmt: skip
-        except LoopStop as stop:
-            return self._stopped("stopped", str(stop), cycle, t0)
-        except ArithmeticError as exc:  # a singular Jacobian, the field's centre
-            return self._stopped("stopped", f"{exc} at cycle {cycle}", cycle, t0)
-        except KeyboardInterrupt as why:
-            reason = "terminated (SIGTERM)" if isinstance(why, Terminated) else "interrupted"
-            return self._stopped("interrupted", reason, cycle, t0)
-        self.shut_down()
-        return LoopResult(
-            "completed", None, s.cycles, timing, dict(self.statuswords), frames=self.frames,
-            heard_after_stop=frozenset(self.heard_after_stop),
+        if None in got:
+            absent = [d.node_id for d, g in zip(self.drives, got, strict=True) if g is None]
+            timing.feedback_misses += 1
+            timing.deadline_misses += 1
+            names = ", ".join(str(n) for n in absent)
+            self._miss(st, f"no TPDO from drive {names} at cycle {cycle}", lateness)
+            return
+        t_in = clock()
+        counts = self._read_drives(got, cycle)  # type: ignore[arg-type]
+        if uncertain:
+            timing.uncertain_syncs += 1
+            self._miss(st, f"SYNC of cycle {cycle} took too long to send, no sample", lateness)
+            return
+        periods: float = (
+            st.gap if s.lockstep or st.last_sample_sync is None
+            else (t_sync - st.last_sample_sync) / s.period_s
         )  # fmt: skip
+        if self.plausibility is not None:
+            implausible = self.plausibility.check((counts[0], counts[1]), periods * s.period_s)
+            if implausible is not None:
+                timing.implausible_samples += 1
+                self._miss(st, f"{implausible} at cycle {cycle}", lateness)
+                return
+        st.last_sample_sync = t_sync
+        st.last_sample_at = t_in
+        step = self.controller.step((counts[0], counts[1]), periods)
+        st.missed = 0
+        st.gap = 1
+        self._update_and_write(st, step, t_sync, t_in, lateness, deadline)
 
-    def _stopped(self, outcome: str, reason: str, cycle: int, t0: float) -> LoopResult:
-        """Stop the drives first; then describe when the stop was decided."""
-        stopped_at = self.clock()
-        self.shut_down()
-        cycle = max(cycle, 0)
-        t = cycle * self.s.period_s if self.s.lockstep else stopped_at - t0
-        return LoopResult(
-            outcome, reason, cycle, self.timing, dict(self.statuswords), stopped_at, cycle, t,
-            self.frames, frozenset(self.heard_after_stop),
-        )  # fmt: skip
+    def _read_drives(self, got: list[tuple[int, int, int]], cycle: int) -> list[int]:
+        """Statuswords and torque actual checked; the encoder counts, unwrapped."""
+        counts = []
+        tolerance = self.s.torque_actual_tolerance_permille
+        for i, (echoing, pos, torque) in enumerate(got):
+            node = self.drives[i].node_id
+            sw = echoing & ~p.SW_SYNC_ECHO_MASK  # 0x6041 as the drive holds it
+            self.statuswords[node] = sw
+            if sw & ENABLED_MASK != ENABLED_VALUE:
+                state = _state(sw)
+                raise LoopStop(
+                    f"drive {node} left operation enabled: "
+                    f"'{state.value if state else 'no CiA 402 state'}' "
+                    f"(statusword 0x{sw:04X}) at cycle {cycle}"
+                )
+            if tolerance is not None and abs(torque - self._commanded[i]) > tolerance:
+                raise LoopStop(
+                    f"drive {node}: torque actual {torque} per mille, {self._commanded[i]} "
+                    f"commanded, at cycle {cycle}: an RPDO the service did not send?"
+                )
+            counts.append(self._unwrap[i](pos))
+        return counts
+
+    def _update_and_write(
+        self,
+        st: CycleState,
+        step: ControlStep,
+        t_sync: float,
+        t_in: float,
+        lateness: float,
+        deadline: float,
+    ) -> None:
+        """Check the step, bound its torque, send it, log it."""
+        s = self.s
+        clock = self.clock
+        timing = self.timing
+        cycle = st.cycle
+        rated = [d.rated_torque_nm for d in self.drives]
+        tau = step.tau
+        t = cycle * s.period_s if s.lockstep else t_sync - self._t0
+        breach = self.safety.check(step) if self.safety is not None else None
+        if breach is not None or not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+            # Logged with the torque that now goes out: none.
+            stopped = step._replace(tau=(0.0, 0.0))
+            x = stopped.x
+            speed = math.hypot(step.xd[0], step.xd[1])
+            self._log(t, cycle, stopped, self.field.contour_error(x[0], x[1]), speed)
+            raise LoopStop(f"{breach or f'non-finite torque {tau}'} at cycle {cycle}")
+        if self.slew is not None:
+            tau = self.slew(tau)
+        permille = [p.torque_to_permille(tau[i], rated[i]) for i in range(len(rated))]
+        self._send_rpdos(ENABLE, permille)
+        t_out = clock()
+        timing.lateness.add(lateness)
+        timing.feedback.add(t_in - t_sync)
+        timing.compute.add(t_out - t_in)
+        if not s.lockstep and t_out > deadline + s.period_s:
+            timing.deadline_misses += 1
+        sent = step._replace(
+            tau=(
+                p.permille_to_torque(permille[0], rated[0]),
+                p.permille_to_torque(permille[1], rated[1]),
+            )
+        )
+        e_c = self.field.contour_error(step.x[0], step.x[1])
+        speed = math.hypot(step.xd[0], step.xd[1])
+        self._log(t, cycle, sent, e_c, speed)
+        tel = self.telemetry
+        if tel is not None:
+            words = self.statuswords
+            tel.offer((t, cycle, *step.q, *step.qd, *step.x, *step.xd, *step.v, e_c,
+                       speed, *sent.tau, lateness, *words.values()))  # fmt: skip
+        if t_out >= st.next_status:
+            st.next_status = t_out + s.status_interval_s
+            if self.status is not None:
+                self.status(t, step, e_c, lateness)
+            if tel is not None:
+                tel.update_status(
+                    state="running", cycle=cycle, t=t, e_c=e_c, speed=speed,
+                    tau=list(sent.tau), deadline_misses=timing.deadline_misses,
+                )  # fmt: skip
+
+    def _log(self, t: float, cycle: int, step: ControlStep, e_c: float, speed: float) -> None:
+        try:
+            self.log.append(t, cycle, step, e_c, speed)
+        except OSError as exc:
+            raise LogFault(f"the sample log {self.log.path} cannot be written: {exc}") from None
+
+    # --- the stop ----------------------------------------------------------------------------
+    def _stop_send(self, msg: can.Message, what: str) -> bool:
+        """One frame of the stop, best effort: a failure is noted, never raised; a send that
+        blocked (the watchdog interrupted it) ends the stop, as the bus carries nothing."""
+        if self._bus_blocked:
+            return False
+        try:
+            self.bus.send(msg, self.s.send_timeout_s)
+        except (can.CanError, OSError) as exc:
+            self._stop_failures.append(f"{what}: {exc}")
+            return False
+        except Stalled as exc:
+            self._stop_failures.append(f"{what}: {exc}")
+            self._bus_blocked = True
+            return False
+        return True
+
+    def _stop_rpdos(self, controlword: int) -> None:
+        for i, msg in enumerate(self._rpdo):
+            msg.data = bytearray(p.encode_rpdo(controlword, 0))
+            if self._stop_send(msg, f"RPDO to drive {self.drives[i].node_id}"):
+                self._commanded[i] = 0
 
     def shut_down(self) -> None:
-        """Zero torque and quick stop at once, then disable voltage: cycle by cycle, bounded.
+        """Zero torque and quick stop at once, then disable voltage: cycle by cycle, bounded,
+        frame by frame (a send that fails does not keep the other drives from their stop).
+        Never raises.
 
         A synchronous RPDO acts at the next SYNC, so the stop is carried by a few more cycles;
         they are not logged. A drive that does not answer does not hold the stop up; the drives
         that did are in `heard_after_stop`, whose statuswords are then known to be current.
         """
-        zero = [0] * len(self.drives)
-        period = self.s.period_s
+        wait = self.s.shutdown_wait_s
         for controlword in (QUICK_STOP, DISABLE_VOLTAGE):
-            self._send_rpdos(controlword, zero)
+            self._stop_rpdos(controlword)
             for _ in range(self.s.shutdown_cycles):
-                self.bus.send(self._sync)
-                until = self.clock() + max(period, self.s.feedback_timeout_s)
-                got = self._collect_some(until, stopping=True)
+                if self._bus_blocked:
+                    return
+                self._counter = p.next_sync_counter(self._counter)
+                bits = self._counter & COUNTER_BITS
+                self._sent_in[bits] = -1  # not a cycle: answers to it are never a second one
+                if not self._stop_send(self._syncs[self._counter - 1], "SYNC of the stop"):
+                    break
+                try:
+                    got = self._collect_some(bits, self.clock() + wait, stopping=True)
+                except (LoopStop, Stalled) as exc:
+                    self._stop_failures.append(f"the stop's feedback: {exc}")
+                    self._bus_blocked = isinstance(exc, Stalled)
+                    break
                 for d, tpdo in zip(self.drives, got, strict=True):
                     if tpdo is not None:
-                        self.statuswords[d.node_id] = tpdo[0]
+                        self.statuswords[d.node_id] = tpdo[0] & ~p.SW_SYNC_ECHO_MASK
                         self.heard_after_stop.add(d.node_id)
                 if None in got:
                     break
@@ -536,7 +755,7 @@ class CyclicLoop:
                     break
                 if states <= {p.State.SWITCH_ON_DISABLED, p.State.FAULT}:
                     break
-                self._send_rpdos(controlword, zero)
+                self._stop_rpdos(controlword)
 
 
 def _state(statusword: int) -> p.State | None:

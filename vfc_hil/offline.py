@@ -18,7 +18,7 @@ from firmware_sim.plant import plant_from_config
 from .build import build_controller, build_field
 from .config import Config
 from .protocols.cia402 import permille_to_torque, torque_to_permille
-from .safety import SafetyLimits, SafetyMonitor
+from .safety import SafetyLimits, SafetyMonitor, TorqueSlew
 from .samplelog import SampleLog
 
 ProgressFn = Callable[[int, int], None]
@@ -44,6 +44,7 @@ def simulate(
     controller = build_controller(cfg, field)
     plant = plant_from_config(cfg)
     safety = SafetyMonitor(SafetyLimits.from_config(cfg))
+    slew = TorqueSlew(cfg.limits.torque_step_nm)  # as the loop over CAN bounds it
     period = cfg.loop.period_s
     rated = cfg.drives.rated_torque_nm
     total = cfg.cycles
@@ -59,7 +60,7 @@ def simulate(
                 e_c = field.contour_error(x[0], x[1])
                 log.append(k * period, k, step, e_c, math.hypot(*step.xd))
                 return LoopOutcome("stopped", f"{breach} at cycle {k}", k, k)
-            tau = step.tau
+            tau = slew(step.tau)
             # What a CiA 402 drive receives: per mille of its rated torque.
             tau = (
                 permille_to_torque(torque_to_permille(tau[0], rated[0]), rated[0]),

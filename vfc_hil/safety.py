@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .arm import ArmParams
 from .config import Config
 from .controllers import ControlStep
 
@@ -106,3 +107,106 @@ class SafetyMonitor:
         else:
             self.saturated_cycles = 0
         return None
+
+
+# --- the sample before the controller, the torque after it --------------------------------
+# The derived acceleration bound is this many times what the arm could do at most: the estimate
+# it is compared with is an Euler difference of Euler differences, with the jitter of real time.
+ACCEL_MARGIN = 2.0
+# M(q) depends on q2 only: the bound is taken over this many postures of the elbow.
+ELBOW_POSTURES = 72
+
+
+def derived_accel_limit(
+    params: ArmParams, torque_nm: tuple[float, float], speed_rad_s: tuple[float, float]
+) -> tuple[float, float]:
+    """|qdd| per joint that the arm cannot exceed, from its model: the inverse inertia against
+    the torque limits plus gravity, friction and the velocity terms at the speed limits, at
+    the worst posture, times ACCEL_MARGIN."""
+    th1, th2, th3, th4, th5 = params.base_parameters()
+    fv, fc = params.viscous_friction_nms, params.coulomb_friction_nm
+    w12 = speed_rad_s[0] + speed_rad_s[1]
+    # Most torque each joint can see: its limit, gravity, friction, Coriolis and centrifugal.
+    load = (
+        torque_nm[0] + th4 + th5 + fc[0] + fv[0] * speed_rad_s[0] + 2 * th2 * w12**2,
+        torque_nm[1] + th5 + fc[1] + fv[1] * speed_rad_s[1] + th2 * w12**2,
+    )
+    worst = [0.0, 0.0]
+    for k in range(ELBOW_POSTURES):
+        c2 = math.cos(2 * math.pi * k / ELBOW_POSTURES)
+        m11, m12, m22 = th1 + 2 * th2 * c2, th3 + th2 * c2, th3
+        det = m11 * m22 - m12 * m12
+        inv = ((m22, -m12), (-m12, m11))
+        for i in range(2):
+            acc = (abs(inv[i][0]) * load[0] + abs(inv[i][1]) * load[1]) / det
+            worst[i] = max(worst[i], acc)
+    return (ACCEL_MARGIN * worst[0], ACCEL_MARGIN * worst[1])
+
+
+class SamplePlausibility:
+    """A sample is used only if the joint acceleration it implies is one the arm can make: a
+    forged frame or an encoder glitch implies thousands of rad/s^2 and is refused, counted like
+    a missing sample. The estimate is the Euler velocity's change over the accepted samples."""
+
+    def __init__(self, rad_per_count: tuple[float, float], max_accel: tuple[float, float]) -> None:
+        self._scale = rad_per_count
+        self.max_accel = max_accel
+        self._q: tuple[float, float] | None = None  # the last accepted sample's angles
+        self._qd = (0.0, 0.0)  # its Euler velocity (0 for the first, as the controller's)
+        self._dt = 0.0  # the interval before it
+
+    def check(self, counts: tuple[int, int], dt: float) -> str | None:
+        """Why this sample, `dt` after the last accepted one, is not plausible; None if it is.
+        A sample found plausible is accepted: the next is judged against it."""
+        s1, s2 = self._scale
+        q = (counts[0] * s1, counts[1] * s2)
+        prev = self._q
+        if prev is None:
+            self._q, self._dt = q, dt
+            return None
+        qd = ((q[0] - prev[0]) / dt, (q[1] - prev[1]) / dt)
+        span = 0.5 * (dt + self._dt) if self._dt > 0.0 else dt
+        for joint in range(2):
+            acc = (qd[joint] - self._qd[joint]) / span
+            if not abs(acc) <= self.max_accel[joint]:  # `not <=` also refuses NaN
+                return (
+                    f"joint {joint + 1}: implausible sample, it implies {acc:.3g} rad/s^2 "
+                    f"(limit {self.max_accel[joint]:.3g})"
+                )
+        self._q, self._qd, self._dt = q, qd, dt
+        return None
+
+
+class TorqueSlew:
+    """The commanded torque changes by at most `step_nm` per cycle, after the first (which must
+    hold the arm against gravity at once). A single bad sample that passed every other check
+    moves the torque by no more than that."""
+
+    def __init__(self, step_nm: tuple[float, float]) -> None:
+        self.step_nm = step_nm
+        self._last: tuple[float, float] | None = None
+        self.limited = 0  # cycles in which the bound acted
+
+    def __call__(self, tau: tuple[float, float]) -> tuple[float, float]:
+        last = self._last
+        if last is not None:
+            s1, s2 = self.step_nm
+            t1 = min(max(tau[0], last[0] - s1), last[0] + s1)
+            t2 = min(max(tau[1], last[1] - s2), last[1] + s2)
+            if t1 != tau[0] or t2 != tau[1]:
+                self.limited += 1
+                tau = (t1, t2)
+        self._last = tau
+        return tau
+
+
+def plausibility_from_config(cfg: Config, counts_per_rev: tuple[int, int]) -> SamplePlausibility:
+    """The acceleration check of `limits.joint_accel_rad_s2` (0: derived from the model)."""
+    lim = cfg.limits
+    derived = derived_accel_limit(cfg.arm.params, lim.torque_nm, lim.joint_speed_rad_s)
+    bound = (
+        lim.joint_accel_rad_s2[0] or derived[0],
+        lim.joint_accel_rad_s2[1] or derived[1],
+    )
+    scale = (2 * math.pi / counts_per_rev[0], 2 * math.pi / counts_per_rev[1])
+    return SamplePlausibility(scale, bound)

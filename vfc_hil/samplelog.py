@@ -7,6 +7,7 @@ Floats are written with `repr`, the shortest text that reads back to the same do
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from types import TracebackType
 from typing import TextIO
@@ -33,6 +34,7 @@ class SampleLog:
         self.rows = 0
         self._chunk = chunk_rows
         self._pending: list[str] = []
+        self.failed: OSError | None = None  # the write error that ended the log, if any
         self._file: TextIO = path.open("w", encoding="ascii", newline="\n")
         self._file.write(",".join(COLUMNS) + "\n")
         self._file.flush()
@@ -48,15 +50,30 @@ class SampleLog:
             self.flush()
 
     def flush(self) -> None:
-        if self._pending:
-            self._file.write("".join(self._pending))
+        """Write the buffered rows; an OSError (a full disk) is raised once and kept in
+        `failed`: the rows it held are lost, the ones on disk stay readable."""
+        if self.failed is not None:
+            raise self.failed
+        try:
+            if self._pending:
+                self._file.write("".join(self._pending))
+                self._pending.clear()
+            self._file.flush()
+        except OSError as exc:
+            self.failed = exc
             self._pending.clear()
-        self._file.flush()
+            raise
 
     def close(self) -> None:
-        if not self._file.closed:
+        """Flush and close; never raises (a failure is in `failed`)."""
+        if self._file.closed:
+            return
+        with contextlib.suppress(OSError):
             self.flush()
+        try:
             self._file.close()
+        except OSError as exc:  # what the file object still held could not be written
+            self.failed = self.failed or exc
 
     def __enter__(self) -> SampleLog:
         return self

@@ -42,9 +42,11 @@ pytestmark = pytest.mark.socketcan
 CHUNK_ROWS: Final = 100  # samples.csv is flushed every this many rows: 0.25 s at 400 Hz
 CHUNKS_BEFORE_KILL: Final = 2
 # Syscalls in user-mode Linux are slow (about 1 ms a cross-process cycle) and its one CPU runs
-# both processes: the run must not stop on a late cycle. It is killed long before 30 s.
+# both processes: the run must not stop on a late cycle, nor on a stall of UML under the stall
+# watchdog's default bound. It is killed long before 30 s.
 SERVICE_SETTINGS: Final = (
     "loop.max_missed_cycles=1000",
+    "loop.stall_timeout_s=2",
     f"run.log_chunk_rows={CHUNK_ROWS}",
 )
 RUN_DURATION_S: Final = 30

@@ -8,9 +8,15 @@ that they agree.
     RPDO1  0x200 + id  controlword 0x6040 (UNSIGNED16), target torque 0x6071 (INTEGER16)
     TPDO1  0x180 + id  statusword 0x6041 (UNSIGNED16), position actual 0x6064 (INTEGER32),
                        torque actual 0x6077 (INTEGER16)
-    SYNC   0x080       no data (no counter)
+    SYNC   0x080       the CiA 301 SYNC counter (UNSIGNED8, 1..SYNC_COUNTER_OVERFLOW)
     EMCY   0x080 + id  error code (UNSIGNED16), error register (UNSIGNED8), 5 vendor bytes
     HEART  0x700 + id  NMT state (UNSIGNED8)
+
+Each TPDO says which SYNC it answers: the drive echoes the SYNC's counter in three
+manufacturer-specific bits of its statusword (`SW_SYNC_ECHO_BITS`; CiA 402 leaves bits 8, 14 and
+15 to the manufacturer). Three bits tell eight SYNCs apart, which is enough: a drive that lags by
+a multiple of eight SYNCs has left the eight before unanswered, and the loop stops before that
+(`MAX_UNANSWERED_SYNCS`). SYNCs the loop skips (a stall) are not sent and do not count.
 
 Torques travel in per mille of the drive's rated torque (0x6076, in mN m); positions in encoder
 increments (0x608F), as INT32 that wrap: `PositionUnwrapper` undoes the wrap.
@@ -36,6 +42,7 @@ MAX_NODE_ID: Final = 127
 
 # --- object dictionary indices -------------------------------------------------------------
 OD_ERROR_REGISTER: Final = 0x1001
+OD_SYNC_COUNTER_OVERFLOW: Final = 0x1019
 OD_CONSUMER_HEARTBEAT_TIME: Final = 0x1016
 OD_PRODUCER_HEARTBEAT_TIME: Final = 0x1017
 OD_ABORT_CONNECTION_OPTION: Final = 0x6007
@@ -54,6 +61,15 @@ OD_POSITION_ENCODER_RESOLUTION: Final = 0x608F
 MODE_CST: Final = 10  # 0x6060: cyclic synchronous torque
 PER_MILLE: Final = 1000.0
 MNM_PER_NM: Final = 1000.0
+
+# CiA 301 SYNC counter: 1..overflow, then 1 again; 0x1019 holds the overflow value. Eight,
+# because the TPDO echoes the counter in three bits.
+SYNC_COUNTER_OVERFLOW: Final = 8
+SW_SYNC_ECHO_BITS: Final = (8, 14, 15)  # statusword bits holding counter bits 0, 1, 2
+SW_SYNC_ECHO_MASK: Final = sum(1 << b for b in SW_SYNC_ECHO_BITS)
+# A lag of SYNC_COUNTER_OVERFLOW SYNCs echoes the right counter; it comes after that many SYNCs
+# without an answer, so the loop stops before: a drive may leave at most this many unanswered.
+MAX_UNANSWERED_SYNCS: Final = SYNC_COUNTER_OVERFLOW - 2
 
 _RPDO = struct.Struct("<Hh")
 _TPDO = struct.Struct("<Hih")
@@ -80,6 +96,51 @@ class NmtCommand(enum.IntEnum):
 
 
 # --- frames ----------------------------------------------------------------------------------
+def next_sync_counter(counter: int) -> int:
+    """The counter of the SYNC after one with `counter` (0: the first SYNC, which carries 1)."""
+    return counter % SYNC_COUNTER_OVERFLOW + 1
+
+
+def encode_sync(counter: int) -> bytes:
+    if not 1 <= counter <= SYNC_COUNTER_OVERFLOW:
+        raise ValueError(f"SYNC counter is 1..{SYNC_COUNTER_OVERFLOW}, got {counter}")
+    return bytes((counter,))
+
+
+def decode_sync(data: bytes | bytearray) -> int | None:
+    """The SYNC's counter; None for a SYNC without one (0x1019 = 0); ValueError otherwise."""
+    if not data:
+        return None
+    if len(data) != 1 or not 1 <= data[0] <= 240:  # CiA 301: the counter is 1..240
+        raise ValueError(f"SYNC has no data or a counter of 1..240, got {bytes(data).hex()}")
+    return int(data[0])
+
+
+def sync_echo(counter: int) -> int:
+    """The statusword bits that echo a SYNC counter (0 for a SYNC without one)."""
+    echo = 0
+    for i, bit in enumerate(SW_SYNC_ECHO_BITS):
+        if counter >> i & 1:
+            echo |= 1 << bit
+    return echo
+
+
+# The echo bits for each value of the counter's three low bits, and back.
+_ECHO_OF: Final = tuple(sync_echo(c) for c in range(8))
+_COUNTER_OF: Final = {echo: c for c, echo in enumerate(_ECHO_OF)}
+
+
+def with_sync_echo(statusword: int, counter: int | None) -> int:
+    """`statusword` with the echo of the SYNC counter it answers in its echo bits."""
+    echo = 0 if counter is None else _ECHO_OF[counter & 7]
+    return (statusword & ~SW_SYNC_ECHO_MASK) | echo
+
+
+def echoed_counter(statusword: int) -> int:
+    """The three low bits of the SYNC counter a TPDO's statusword echoes."""
+    return _COUNTER_OF[statusword & SW_SYNC_ECHO_MASK]
+
+
 def encode_rpdo(controlword: int, target_torque_permille: int) -> bytes:
     return _RPDO.pack(controlword, target_torque_permille)
 
