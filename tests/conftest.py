@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 
+import firmware_sim.node
 from vfc_hil.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -45,3 +46,17 @@ def simulate_cli(tmp_path: Path) -> SimulateFn:
         return summary
 
     return run
+
+
+@pytest.fixture
+def arms(monkeypatch: pytest.MonkeyPatch) -> list[firmware_sim.node.SimulatedArm]:
+    """The embedded simulated arms the runs of a test create, to look at their drives after."""
+    made: list[firmware_sim.node.SimulatedArm] = []
+    original = firmware_sim.node.SimulatedArm.__init__
+
+    def keep(self: firmware_sim.node.SimulatedArm, *args: Any, **kwargs: Any) -> None:
+        original(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(firmware_sim.node.SimulatedArm, "__init__", keep)
+    return made

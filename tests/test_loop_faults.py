@@ -116,6 +116,8 @@ def run_loop(
     script: Script | None = None,
     feedback_timeout_s: float = 0.01,
     heartbeat_timeout_s: float = HEARTBEAT_TIMEOUT_S,
+    torque_tolerance: int | None = None,
+    max_missed: int = MAX_MISSED,
     **limits: Any,
 ) -> tuple[LoopResult, ScriptedBus, Path]:
     cfg = load_config(None, [f"limits.{k}={v}" for k, v in limits.items()])
@@ -124,9 +126,9 @@ def run_loop(
     settings = LoopSettings(
         period_s=PERIOD, cycles=CYCLES, lockstep=True, feedback_timeout_s=feedback_timeout_s,
         spin_s=0.0, master_node_id=MASTER_ID, heartbeat_period_s=MASTER_HEARTBEAT_S,
-        status_interval_s=1.0, shutdown_cycles=5, max_missed_cycles=MAX_MISSED,
+        status_interval_s=1.0, shutdown_cycles=5, max_missed_cycles=max_missed,
         heartbeat_timeout_s=heartbeat_timeout_s,
-        max_malformed_cycles=MAX_MALFORMED,
+        max_malformed_cycles=MAX_MALFORMED, torque_actual_tolerance_permille=torque_tolerance,
     )  # fmt: skip
     infos = [
         DriveInfo(n, RATED[i], cfg.plant.encoder_counts_per_rev[i]) for i, n in enumerate(NODES)
@@ -411,3 +413,66 @@ def test_a_signal_is_acted_on_at_the_next_cycle_not_inside_a_send(
     assert {d.state for d in bus.drives.values()} == {p.State.SWITCH_ON_DISABLED}
     samples_up_to(path, 69)
     assert {s: signal.getsignal(s) for s in handlers} == handlers  # the run's own are undone
+
+
+def test_torque_actual_off_the_commanded_torque_stops_the_run(tmp_path: Path) -> None:
+    """Drive 1 reports producing 3000 per mille at cycle 30, which the service never commanded
+    (an RPDO it could not see, from another segment of the bus): stopped in that cycle."""
+
+    def foreign_torque(cycle: int, frames: Frames) -> Frames:
+        if cycle != 30:
+            return frames
+        out = []
+        for cob, data in frames:
+            if cob == p.TPDO1_BASE + 1:
+                sw, pos, _ = p.decode_tpdo(data)
+                data = p.encode_tpdo(sw, pos, 3000)
+            out.append((cob, data))
+        return out
+
+    result, bus, _ = run_loop(tmp_path, foreign_torque, torque_tolerance=0)
+    commanded = next(r[3] for r in reversed(bus.rpdos()) if r[0] == 29 and r[1] == 1)
+    assert_safe_stop(
+        result, bus, 30,
+        f"drive 1: torque actual 3000 per mille, {commanded} commanded, at cycle 30: an RPDO "
+        "the service did not send?",
+    )  # fmt: skip
+
+
+def test_torque_actual_equal_to_the_commanded_torque_runs_to_the_end(tmp_path: Path) -> None:
+    """The check is exact against the scripted drives, which report what they were sent."""
+    result, _, _ = run_loop(tmp_path, torque_tolerance=0)
+    assert result.outcome == "completed"
+
+
+def test_a_second_answer_to_one_sync_is_a_third_party_on_the_bus(tmp_path: Path) -> None:
+    """Drive 2's TPDO of cycle 40 comes twice: a drive answers a SYNC once, so the second is
+    someone else's, sending as the drive. Seen as the next cycle starts: stopped there."""
+
+    def twice(cycle: int, frames: Frames) -> Frames:
+        if cycle == 40:
+            return [*frames, *(f for f in frames if f[0] == p.TPDO1_BASE + 2)]
+        return frames
+
+    result, bus, _ = run_loop(tmp_path, twice)
+    counter = 40 % p.SYNC_COUNTER_OVERFLOW + 1
+    assert_safe_stop(
+        result, bus, 41,
+        f"drive 2: a second TPDO for one SYNC (counter ...{counter & 7}): another node on the "
+        "bus sends as the drive",
+    )  # fmt: skip
+
+
+def test_a_drive_that_answers_no_sync_for_too_long_stops_the_run_whatever_is_tolerated(
+    tmp_path: Path,
+) -> None:
+    """With the misses tolerated without bound, a drive that answers none of 7 SYNCs in a row
+    still stops the run: its 8th late answer would echo the counter of the SYNC it came after."""
+    result, bus, _ = run_loop(tmp_path, drop_tpdo(1, range(50, CYCLES)), max_missed=1000)
+    unanswered = p.MAX_UNANSWERED_SYNCS + 1
+    stop = 50 + unanswered - 1
+    assert_safe_stop(
+        result, bus, stop,
+        f"drive 1 answered none of {unanswered} SYNCs in a row (cycle {stop}): its next answer "
+        "could pass for a later SYNC's",
+    )  # fmt: skip

@@ -100,20 +100,6 @@ def test_a_limit_stops_the_run_at_the_same_cycle_as_offline(
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
-@pytest.fixture
-def arms(monkeypatch: pytest.MonkeyPatch) -> list[firmware_sim.node.SimulatedArm]:
-    """The embedded simulated arms the runs of a test create, to look at their drives after."""
-    made: list[firmware_sim.node.SimulatedArm] = []
-    original = firmware_sim.node.SimulatedArm.__init__
-
-    def keep(self: firmware_sim.node.SimulatedArm, *args: Any, **kwargs: Any) -> None:
-        original(self, *args, **kwargs)
-        made.append(self)
-
-    monkeypatch.setattr(firmware_sim.node.SimulatedArm, "__init__", keep)
-    return made
-
-
 def assert_drives_stopped(arms: list[firmware_sim.node.SimulatedArm], faulted: int | None) -> None:
     """What the simulated drives themselves ended in: no torque; FAULT only where injected."""
     (arm,) = arms

@@ -75,6 +75,7 @@ QUICK_STOP = p.CONTROLWORD[p.Command.QUICK_STOP]
 DISABLE_VOLTAGE = p.CONTROLWORD[p.Command.DISABLE_VOLTAGE]
 ENABLED_MASK, ENABLED_VALUE = p.STATUSWORD_PATTERN[p.State.OPERATION_ENABLED]
 COUNTER_BITS = 7  # the part of the SYNC counter a TPDO echoes
+BUS_STATE_WORDS = {can.BusState.PASSIVE: "error passive", can.BusState.ERROR: "bus off (error)"}
 
 
 class LoopStop(Exception):
@@ -287,8 +288,8 @@ class CyclicLoop:
         signals = self._signals
         while missing:
             now = clock()
+            signals.beat()
             if not stopping:
-                signals.beat()
                 signals.check()
             if now >= self._next_heartbeat:
                 self._beat(now)
@@ -504,7 +505,7 @@ class CyclicLoop:
             )
         state = self.bus.state
         if state is not can.BusState.ACTIVE:
-            raise LoopStop(f"CAN bus: the controller is {state.name.lower()}, not error active")
+            raise LoopStop(f"CAN bus: the controller is {BUS_STATE_WORDS.get(state, state.name)}")
         self._signals.check()
         tel = self.telemetry
         if tel is not None and tel.stop_requested.is_set():
@@ -701,6 +702,7 @@ class CyclicLoop:
         blocked (the watchdog interrupted it) ends the stop, as the bus carries nothing."""
         if self._bus_blocked:
             return False
+        self._signals.beat()
         try:
             self.bus.send(msg, self.s.send_timeout_s)
         except (can.CanError, OSError) as exc:
@@ -728,6 +730,7 @@ class CyclicLoop:
         that did are in `heard_after_stop`, whose statuswords are then known to be current.
         """
         wait = self.s.shutdown_wait_s
+        self._signals.watch_stop()
         for controlword in (QUICK_STOP, DISABLE_VOLTAGE):
             self._stop_rpdos(controlword)
             for _ in range(self.s.shutdown_cycles):

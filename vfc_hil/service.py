@@ -195,6 +195,7 @@ def run_over_can(
                                                signals)  # fmt: skip
             except BaseException as exc:  # every way out of start-up, a bug's too
                 # Every drive start-up touched is disabled first (best effort, drive by drive).
+                signals.watch_stop()
                 warnings.extend(master.disable_all())
                 master.release_bus()
                 result = _startup_result(exc)

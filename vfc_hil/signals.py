@@ -56,13 +56,19 @@ class NotedSignal:
         self.acted = False  # raised once: the stop is under way, later signals wait for it
         self.stall_s: float | None = None  # a gap between beats longer than this is a stall
         self.last_beat = time.monotonic()
+        self._stopping = False  # the stop is under way: signals wait for it
+        self._stop_watched = False  # and a send of its that blocks is interrupted, once
+        self._raise_next: Stalled | None = None  # what the handler raises at the next nudge
 
     def note(self, signum: int, frame: object) -> None:
+        if self._raise_next is not None:  # the watchdog's: a send of the stop blocked
+            stalled, self._raise_next = self._raise_next, None
+            raise stalled
         if self.pending is None:
             self.pending = Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
             self.noted_at = time.monotonic()
             return
-        if not self.acted:
+        if not self.acted and not self._stopping:
             # Noted before and still not acted on (a second Ctrl-C, or the watchdog's nudge):
             # the main thread is stuck, so it is raised here, in whatever call holds it.
             self.acted = True
@@ -80,6 +86,14 @@ class NotedSignal:
         waits); a gap longer than `stall_s` makes the watchdog interrupt it."""
         self.last_beat = time.monotonic()
 
+    def watch_stop(self) -> None:
+        """The stop begins: from now on a signal only waits for it (the hard exit still bounds
+        it), and a send of the stop that blocks longer than the stall bound is interrupted
+        (`Stalled`, raised in it), even after a signal or a stall ended the cycles."""
+        self.last_beat = time.monotonic()
+        self._stopping = True
+        self._stop_watched = self.stall_s is not None
+
     def watch_stalls(self, stall_s: float | None) -> None:
         """Start (a bound in seconds) or end (None) the stall watch, from a fresh beat."""
         self.last_beat = time.monotonic()
@@ -87,13 +101,20 @@ class NotedSignal:
 
     def _stall(self, gap_s: float) -> bool:
         """The watchdog's judgement of the main thread; True when it must be interrupted."""
+        stalled = self.stall_s is not None and gap_s > self.stall_s
+        if self._stopping:  # nothing cuts the stop short but a send of its that blocks
+            if stalled and self._stop_watched:
+                self._stop_watched = False  # once: a bus that blocked the stop has no more of it
+                self._raise_next = Stalled(f"a send of the stop blocked for {gap_s * 1e3:.0f} ms")
+                return True
+            return False
         if self.pending is not None:
             return not self.acted and time.monotonic() - (self.noted_at or 0.0) > SIGNAL_GRACE_S
-        if self.stall_s is None or gap_s <= self.stall_s:
+        if not stalled:
             return False
         self.pending = Stalled(
-            f"the loop made no progress for {gap_s * 1e3:.0f} ms (bound {self.stall_s * 1e3:.0f} "
-            "ms): a call blocked, the CAN bus's?"
+            f"the loop made no progress for {gap_s * 1e3:.0f} ms (bound "
+            f"{(self.stall_s or 0.0) * 1e3:.0f} ms): a call blocked, the CAN bus's?"
         )
         self.noted_at = time.monotonic()
         return True

@@ -1,0 +1,137 @@
+"""The service's CAN bus with faults on it, and a third party on the same virtual channel.
+
+`FaultyBus` wraps the bus `vfc-hil run` opens for itself (the first `open_bus` of a run; the
+CAN log's and the embedded arm's are left alone): hooks run before and after each send, with
+the index of the SYNCs the service sent so far, so that a fault (a send that raises or blocks,
+a forged frame from `Intruder`, a bus state) lands at an exact cycle of a lockstep run. A hook
+that runs after the SYNC's send runs once the embedded arm answered it (inline): what it sends
+then reaches the service after that SYNC's TPDOs.
+
+Run as a module, it is `vfc-hil` with such a fault (for tests that need a process of its own,
+to signal it): `python -m tests.faulty_bus block-sync-at N -- run --config ...`.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import can
+import pytest
+
+import vfc_hil.service
+from vfc_hil.protocols import cia402 as p
+
+Hook = Callable[["FaultyBus", can.Message], None]
+BLOCK_FOR_S = 3600.0  # a send that "never" returns; the watchdog or the test ends it first
+
+
+class FaultyBus(can.BusABC):
+    """`inner` with `before` and `after` hooks on every send and a settable bus state."""
+
+    def __init__(self, inner: can.BusABC, before: Hook | None, after: Hook | None) -> None:
+        self.inner = inner
+        self.before = before
+        self.after = after
+        self.syncs = 0  # SYNCs the service sent through this bus (the cycle of the next one)
+        self.forced_state: can.BusState | None = None
+        self.rpdo_torque: dict[int, int] = {}  # the last torque the service sent each drive
+        self.channel_info = f"{inner.channel_info} (faulty)"
+        super().__init__(channel=inner.channel_info)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.before is not None:
+            self.before(self, msg)
+        self.inner.send(msg, timeout)
+        node = msg.arbitration_id - p.RPDO1_BASE
+        if 0 < node <= p.MAX_NODE_ID and len(msg.data) == 4:
+            self.rpdo_torque[node] = p.decode_rpdo(msg.data)[1]
+        if self.after is not None:
+            self.after(self, msg)
+        if msg.arbitration_id == p.SYNC_ID:
+            self.syncs += 1
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        return self.inner.recv(timeout)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        raise AssertionError("recv is the inner bus's")
+
+    @property
+    def state(self) -> can.BusState:
+        return self.forced_state if self.forced_state is not None else self.inner.state
+
+    @state.setter
+    def state(self, new_state: can.BusState) -> None:
+        self.forced_state = new_state
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self.inner.shutdown()
+
+
+def install(monkeypatch: pytest.MonkeyPatch, before: Hook | None = None,
+            after: Hook | None = None) -> list[FaultyBus]:  # fmt: skip
+    """The next run's own bus becomes a FaultyBus; returns the list it will be appended to."""
+    made: list[FaultyBus] = []
+    original = vfc_hil.service.open_bus
+
+    def open_bus(cfg: Any) -> can.BusABC:
+        bus = original(cfg)
+        if made:
+            return bus  # the CAN log's, the embedded arm's
+        made.append(FaultyBus(bus, before, after))
+        return made[0]
+
+    monkeypatch.setattr(vfc_hil.service, "open_bus", open_bus)
+    return made
+
+
+def is_sync(msg: can.Message) -> bool:
+    return msg.arbitration_id == p.SYNC_ID
+
+
+class Intruder:
+    """A third party on the service's virtual channel: its frames reach every other node."""
+
+    def __init__(self, channel: str) -> None:
+        self.bus = can.Bus(interface="virtual", channel=channel)
+
+    def send(self, cob_id: int, data: bytes = b"", **kwargs: Any) -> None:
+        self.bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False,
+                                  **kwargs))  # fmt: skip
+
+    def close(self) -> None:
+        self.bus.shutdown()
+
+
+def _block_sync_at(cycle: int) -> Hook:
+    """From the SYNC of `cycle` on, every send blocks (a queue nobody reads), never returning
+    by itself: only the watchdog's interruption ends it."""
+    blocked = threading.Event()
+
+    def before(bus: FaultyBus, msg: can.Message) -> None:
+        if bus.syncs >= cycle and (is_sync(msg) or blocked.is_set()):
+            blocked.set()
+            print(f"faulty_bus: blocking from cycle {cycle}", file=sys.stderr, flush=True)
+            threading.Event().wait(BLOCK_FOR_S)
+
+    return before
+
+
+def main(argv: Sequence[str]) -> int:
+    """`block-sync-at N -- VFC_HIL_ARGS...`: vfc-hil whose own bus blocks from SYNC N on."""
+    fault, at, sep, *rest = argv
+    if fault != "block-sync-at" or sep != "--":
+        raise SystemExit("usage: python -m tests.faulty_bus block-sync-at N -- VFC_HIL_ARGS...")
+    with pytest.MonkeyPatch.context() as mp:
+        install(mp, before=_block_sync_at(int(at)))
+        from vfc_hil.cli import main as vfc_hil
+
+        return vfc_hil(rest)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

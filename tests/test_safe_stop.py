@@ -1,0 +1,588 @@
+"""Every way out of a run stops the drives first: a bus that errors or blocks, a full disk, a
+failing start-up, a bug, forged and foreign frames, error frames, a stall, a flood, a constant
+feedback lag in real time. Each test asserts the exit code, the one-line reason, the drives'
+final states (the embedded simulated arm's own) and zero torque on the wire after the decision
+(from the CAN log), as each row of the README's fault table promises.
+
+Lockstep wherever the fault can be placed at an exact cycle (`tests.faulty_bus` hooks the
+service's own sends); real time where the fault is about time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+import firmware_sim.node
+from tests.conftest import CONFIGS, REPO
+from tests.faulty_bus import FaultyBus, Intruder, install, is_sync
+from tests.stops import assert_stop_rpdos, rpdos_in
+from tests.test_run_faults import assert_drives_stopped
+from vfc_hil.cli import main
+from vfc_hil.drive_master import DriveError, DriveMaster
+from vfc_hil.exitcodes import EXIT_BUG, EXIT_FAULT, EXIT_INTERRUPTED
+from vfc_hil.protocols import cia402 as p
+from vfc_hil.samplelog import read_samples
+
+NODES = (1, 2)
+PERIOD = 0.0025
+AT = 100  # the cycle a fault is placed at, in lockstep
+MAX_MISSED = 4  # loop.max_missed_cycles of the defaults
+SHORT = ("--duration", "1", "--set", "run.steady_state_from_s=0")
+STOPPED = {p.State.SWITCH_ON_DISABLED, p.State.QUICK_STOP_ACTIVE}
+ENOBUFS = "Failed to transmit: [Errno 105] No buffer space available"
+# A small file system for --out: config.yaml fits, the first chunk of samples.csv does not.
+TMPFS_SIZE = "48k"
+LOG_CHUNK_ROWS = 400  # run.log_chunk_rows of the defaults
+SIGNAL_EXIT_S = 1.0  # SIGINT and SIGTERM end the process within this, whatever the bus does
+PROCESS_TIMEOUT_S = 60.0
+STOPPED_FOR_S = 0.06  # longer than loop.max_gap_s, shorter than the drives' SYNC watchdog
+
+
+class Run:
+    """One `vfc-hil run` in this process, on a virtual channel of its own, with its CAN log."""
+
+    def __init__(self, tmp_path: Path, name: str = "run") -> None:
+        self.channel = f"vfc-stop-{uuid.uuid4().hex[:8]}"
+        self.out = tmp_path / name
+        self.can_log = tmp_path / f"{name}.log"
+
+    def __call__(self, *args: str, lockstep: bool = True, out: Path | None = None) -> int:
+        argv = ["run", "--config", str(CONFIGS / "arm.yaml"), "--out", str(out or self.out),
+                "--no-figures", "--no-telemetry", "--can-log", str(self.can_log),
+                "--set", f"bus.channel={self.channel}", *SHORT, *args]  # fmt: skip
+        if lockstep:
+            argv.append("--lockstep")
+        return main(argv)
+
+    def summary(self) -> dict[str, Any]:
+        s: dict[str, Any] = json.loads((self.out / "summary.json").read_text())
+        return s
+
+    def frames(self) -> list[can.Message]:
+        return list(can.LogReader(self.can_log))
+
+    def cycles(self) -> list[int]:
+        return [int(c) for c in read_samples(self.out / "samples.csv")["cycle"]]
+
+
+def stopped_at(
+    run: Run, err: str, cycle: int | None, reason: str, outcome: str = "stopped"
+) -> dict[str, Any]:
+    """The summary says `outcome` for `reason` at `cycle`, stderr's last line says it too, and
+    no torque went out for that cycle or after it."""
+    s = run.summary()
+    assert (s["outcome"], s["stop_reason"]) == (outcome, reason)
+    assert f"vfc-hil: stopped: {reason}" in err.splitlines()
+    if cycle is not None:
+        assert s["stop_cycle"] == cycle
+        assert_stop_rpdos(rpdos_in(run.frames(), NODES), cycle, len(NODES))
+        assert max(run.cycles()) < cycle  # the log holds every sample up to the stop
+    return s
+
+
+def nmt_stopped(arms: list[firmware_sim.node.SimulatedArm]) -> None:
+    (arm,) = arms
+    assert {arm.nmt_state(n) for n in NODES} == {p.NmtState.STOPPED}
+
+
+# --- the bus refuses a send ------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("what", "fails", "reason"),
+    [
+        ("SYNC", is_sync, f"CAN bus: the SYNC could not be sent: {ENOBUFS}"),
+        (
+            "RPDO",
+            lambda m: m.arbitration_id == p.RPDO1_BASE + 1,
+            f"CAN bus: the RPDO to drive 1 could not be sent: {ENOBUFS}",
+        ),
+    ],
+)
+def test_a_send_that_fails_once_is_a_safe_stop(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm], what: str, fails: Any, reason: str,
+) -> None:  # fmt: skip
+    """ENOBUFS once, as SocketCAN raises it under load: the run stops in that cycle, the rest of
+    the stop goes out, the drives end switched off and NMT stopped, summary.json says why."""
+    done: list[can.Message] = []
+
+    def before(bus: FaultyBus, msg: can.Message) -> None:
+        if bus.syncs == AT + (what == "RPDO") and fails(msg) and not done:
+            done.append(msg)
+            raise can.CanOperationError(ENOBUFS)
+
+    install(monkeypatch, before=before)
+    run = Run(tmp_path)
+    assert run() == EXIT_FAULT
+    stopped_at(run, capsys.readouterr().err, AT, reason)
+    assert_drives_stopped(arms, None)
+    nmt_stopped(arms)
+
+
+def test_a_drive_whose_every_frame_fails_does_not_keep_the_other_from_its_stop(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """From cycle 100 on no RPDO to drive 1 can be sent, the stop's neither: drive 2 still gets
+    its quick stop and disable, the failures are warnings in summary.json, and drive 1 stops on
+    the NMT stop (a drive producing torque quick-stops when it leaves OPERATIONAL)."""
+
+    def before(bus: FaultyBus, msg: can.Message) -> None:
+        if bus.syncs > AT and msg.arbitration_id == p.RPDO1_BASE + 1:
+            raise can.CanOperationError(ENOBUFS)
+
+    install(monkeypatch, before=before)
+    run = Run(tmp_path)
+    assert run() == EXIT_FAULT
+    s = stopped_at(run, capsys.readouterr().err, AT,
+                   f"CAN bus: the RPDO to drive 1 could not be sent: {ENOBUFS}")  # fmt: skip
+    stop_rpdos = [r for r in rpdos_in(run.frames(), NODES) if r[0] >= AT]
+    assert {r[1] for r in stop_rpdos} == {2}
+    assert [r[2] for r in stop_rpdos][-1] == p.CONTROLWORD[p.Command.DISABLE_VOLTAGE]
+    assert any(w.startswith("stop: RPDO to drive 1: ") for w in s["warnings"])
+    assert_drives_stopped(arms, None)
+    nmt_stopped(arms)
+
+
+def test_a_bus_out_of_error_active_is_a_safe_stop(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    def after(bus: FaultyBus, msg: can.Message) -> None:
+        if is_sync(msg) and bus.syncs == AT:
+            bus.forced_state = can.BusState.PASSIVE
+
+    install(monkeypatch, after=after)
+    run = Run(tmp_path)
+    assert run() == EXIT_FAULT
+    stopped_at(run, capsys.readouterr().err, AT + 1, "CAN bus: the controller is error passive")
+    assert_drives_stopped(arms, None)
+
+
+# --- the disk ------------------------------------------------------------------------------
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A tmpfs of TMPFS_SIZE (as root, like CI), unmounted after."""
+    mount = tmp_path / "small-disk"
+    mount.mkdir()
+    subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE}", "tmpfs", str(mount)],
+                   check=True, capture_output=True)  # fmt: skip
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_a_full_disk_is_a_safe_stop_with_the_log_kept_as_far_as_it_went(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], small_disk: Path,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """--out on a file system that fills up: the first chunk of samples.csv cannot be written.
+    The drives are stopped, the reason is the one line on stderr, what is on disk reads back."""
+    run = Run(tmp_path)
+    out = small_disk / "run"
+    assert run(out=out) == EXIT_FAULT
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"vfc-hil: stopped: the sample log {out / 'samples.csv'} cannot be ")
+    assert last.endswith("No space left on device")
+    assert f"vfc-hil: warning: {out}/summary.json not written: No space left on device" in err
+    rpdos = rpdos_in(run.frames(), NODES)
+    # A cycle's sample is written after its RPDOs: the cycle whose write failed had sent its
+    # torque, and none went out after it.
+    stop = next(r[0] for r in rpdos if r[2] != p.CONTROLWORD[p.Command.ENABLE_OPERATION])
+    assert stop == LOG_CHUNK_ROWS - 1  # the first flush of samples.csv
+    assert_stop_rpdos(rpdos, stop + 1, len(NODES))
+    assert_drives_stopped(arms, None)
+    nmt_stopped(arms)
+
+
+# --- start-up ------------------------------------------------------------------------------
+def test_a_failing_enable_disables_every_drive_start_up_touched(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """Drive 1 is OPERATION ENABLED when drive 2's enable fails: drive 1 is disabled again and
+    both are NMT stopped; the run ends at start-up with the drive's reason, exit 3."""
+    download = DriveMaster._download
+    enable = p.CONTROLWORD[p.Command.ENABLE_OPERATION]
+    states: dict[int, p.State] = {}
+
+    def failing(self: DriveMaster, node_id: int, index: int, sub: int, fmt: str, value: int,
+                name: str) -> None:  # fmt: skip
+        if (node_id, index, value) == (2, p.OD_CONTROLWORD, enable):
+            (arm,) = arms
+            states.update({n: d.state for n, d in arm.drives.items()})
+            raise DriveError("drive 2: SDO write of controlword (0x6040:0) failed: timed out")
+        download(self, node_id, index, sub, fmt, value, name)
+
+    monkeypatch.setattr(DriveMaster, "_download", failing)
+    run = Run(tmp_path)
+    assert run() == EXIT_FAULT
+    reason = "drive 2: SDO write of controlword (0x6040:0) failed: timed out"
+    stopped_at(run, capsys.readouterr().err, None, reason)
+    assert states[1] is p.State.OPERATION_ENABLED  # what the failure found
+    (arm,) = arms
+    assert {d.state for d in arm.drives.values()} == {p.State.SWITCH_ON_DISABLED}
+    nmt_stopped(arms)
+
+
+# --- a bug ---------------------------------------------------------------------------------
+def test_a_bug_in_the_cycle_stops_the_drives_then_shows_its_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    import vfc_hil.safety
+
+    check = vfc_hil.safety.SafetyMonitor.check
+    calls = []
+
+    def buggy(self: vfc_hil.safety.SafetyMonitor, step: Any) -> str | None:
+        calls.append(step)
+        if len(calls) > AT:
+            raise RuntimeError("a bug in the safety check")
+        return check(self, step)
+
+    monkeypatch.setattr(vfc_hil.safety.SafetyMonitor, "check", buggy)
+    run = Run(tmp_path)
+    assert run() == EXIT_BUG
+    err = capsys.readouterr().err
+    reason = "internal error: RuntimeError: a bug in the safety check"
+    stopped_at(run, err, AT, reason, outcome="error")
+    notice = "vfc-hil: internal error; the drives were stopped first. Traceback:"
+    assert err.index(f"vfc-hil: stopped: {reason}") < err.index(notice)
+    assert err.rstrip().endswith("RuntimeError: a bug in the safety check")
+    assert_drives_stopped(arms, None)
+    nmt_stopped(arms)
+
+
+# --- a third party on the bus ----------------------------------------------------------------
+def forge_tpdos(run: Run, arms: list[firmware_sim.node.SimulatedArm], offset_counts: int) -> Any:
+    """A hook that, just before the SYNC of cycle AT, puts on the bus a TPDO pair that answers
+    it: the right counter, the drives' statuswords, the torque the service commanded, and the
+    positions the drives report now, joint 1's moved by `offset_counts`. It reaches the service
+    ahead of the drives' own answers."""
+    intruder = Intruder(run.channel)
+
+    def before(bus: FaultyBus, msg: can.Message) -> None:
+        if not (is_sync(msg) and bus.syncs == AT):
+            return
+        (arm,) = arms
+        counts = arm.plant.encoder_counts()
+        counter = AT % p.SYNC_COUNTER_OVERFLOW + 1
+        for i, node in enumerate(NODES):
+            sw = p.with_sync_echo(arm.drives[node].statusword, counter)
+            pos = counts[i] + (offset_counts if i == 0 else 0)
+            intruder.send(p.TPDO1_BASE + node, p.encode_tpdo(sw, pos, bus.rpdo_torque[node]))
+
+    return before
+
+
+@pytest.mark.parametrize(
+    ("offset", "used"),
+    [(0, True), (1630, False)],  # 0 rad and 0.01 rad on joint 1
+)
+def test_a_forged_tpdo_pair_moves_the_torque_by_the_slew_bound_at_most_then_stops_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm], offset: int, used: bool,
+) -> None:  # fmt: skip
+    """A third party answers SYNC 100 before the drives. A plausible forgery is used once, its
+    torque bounded by limits.torque_step_nm; one 0.01 rad off implies an acceleration the arm
+    cannot make and is not used at all. Either way the drives' own answers are then a second
+    answer to one SYNC: the run stops at the next cycle, naming the bus."""
+    run = Run(tmp_path)
+    install(monkeypatch, before=forge_tpdos(run, arms, offset))
+    assert run() == EXIT_FAULT
+    reason = ("drive 1: a second TPDO for one SYNC (counter ...5): another node on the bus sends "
+              "as the drive")  # fmt: skip
+    s = stopped_at(run, capsys.readouterr().err, AT + 1, reason)
+    samples = read_samples(run.out / "samples.csv")
+    assert (AT in samples["cycle"]) is used
+    assert s["timing"]["implausible_samples"] == (0 if used else 1)
+    steps = np.abs(np.diff(samples["tau1"]))
+    assert steps.max() <= 5.0 + 1e-9  # limits.torque_step_nm of joint 1, never more
+    assert_drives_stopped(arms, None)
+
+
+def intrude_after_rpdos(run: Run, cob_id: int, data: bytes = b"", every: bool = False,
+                        **kwargs: Any) -> Any:  # fmt: skip
+    """A hook sending one frame from a third party right after the service's RPDOs of cycle AT
+    (or of every cycle from AT on): what it commands is what the drives would apply next."""
+    intruder = Intruder(run.channel)
+    last_rpdo = p.RPDO1_BASE + NODES[-1]
+    enable = p.CONTROLWORD[p.Command.ENABLE_OPERATION]
+    sent: list[int] = []
+
+    def after(bus: FaultyBus, msg: can.Message) -> None:
+        cycle = bus.syncs - 1  # the RPDOs of cycle k follow its SYNC
+        if msg.arbitration_id != last_rpdo or p.decode_rpdo(msg.data)[0] != enable:
+            return  # the stop's RPDOs are not the cycle's
+        if (cycle == AT and not sent) or (every and cycle > AT):
+            sent.append(cycle)
+            intruder.send(cob_id, data, **kwargs)
+
+    return after
+
+
+@pytest.mark.parametrize(
+    ("frame", "reason"),
+    [
+        (
+            (p.SYNC_ID, b"\x01"),
+            "CAN bus: a SYNC the service did not send: another SYNC producer on the bus",
+        ),
+        (
+            (p.RPDO1_BASE + 1, p.encode_rpdo(p.CONTROLWORD[p.Command.ENABLE_OPERATION], 3000)),
+            "CAN bus: an RPDO to drive 1 that the service did not send (0f00b80b): another node "
+            "commands the drive",
+        ),
+    ],
+)
+def test_traffic_only_a_third_party_could_send_stops_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm], frame: tuple[int, bytes], reason: str,
+) -> None:  # fmt: skip
+    """A second SYNC producer, an RPDO at 3000 per mille from someone else after the service's
+    own: seen at the next cycle's start, before its SYNC, so the foreign RPDO is replaced by
+    the quick stop before the drive applies it: no TPDO reports more than the paper's torques."""
+    run = Run(tmp_path)
+    install(monkeypatch, after=intrude_after_rpdos(run, *frame))
+    assert run() == EXIT_FAULT
+    stopped_at(run, capsys.readouterr().err, AT + 1, reason)
+    torques = [p.decode_tpdo(m.data)[2] for m in run.frames()
+               if m.arbitration_id - p.TPDO1_BASE in NODES]  # fmt: skip
+    assert max(abs(t) for t in torques) < 1000  # 46 N m of 50 at most, never the 3000
+    assert_drives_stopped(arms, None)
+
+
+def test_error_frames_that_keep_coming_stop_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    tolerated = 4  # loop.max_error_frame_cycles of the defaults
+    run = Run(tmp_path)
+    hook = intrude_after_rpdos(run, 0x20000004, bytes(8), every=True, is_error_frame=True)
+    install(monkeypatch, after=hook)
+    assert run() == EXIT_FAULT
+    n = tolerated + 1
+    stopped_at(run, capsys.readouterr().err, AT + n,
+               f"CAN bus: error frames in {n} consecutive cycles ({n} in all)")  # fmt: skip
+    assert_drives_stopped(arms, None)
+
+
+# --- time: stalls, floods, a constant lag ---------------------------------------------------
+def test_a_stall_longer_than_max_gap_is_a_safe_stop(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """Real time: the loop's thread is held 60 ms once (what a stalled process or machine does
+    to it): more than loop.max_gap_s (30 ms) without a used sample stops the run."""
+    stall_s = 0.06
+    held: list[can.Message] = []
+
+    def after(bus: FaultyBus, msg: can.Message) -> None:
+        if is_sync(msg) and bus.syncs == AT and not held:
+            held.append(msg)
+            time.sleep(stall_s)
+
+    install(monkeypatch, after=after)
+    run = Run(tmp_path)
+    assert run(lockstep=False) == EXIT_FAULT
+    s = run.summary()
+    assert s["stop_reason"].startswith("no sample used for ")
+    assert "loop.max_gap_s 30 ms" in s["stop_reason"]
+    assert_stop_rpdos(rpdos_in(run.frames(), NODES), s["stop_cycle"], len(NODES))
+    assert_drives_stopped(arms, None)
+    capsys.readouterr()
+
+
+def test_a_flood_of_foreign_frames_is_counted_and_never_moves_the_torque_beyond_its_bounds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """Real time, frames 0x001-0x07F flooding the bus from a thread of this process for 1 s
+    (bounded in count and time): the loop reads through them, counts them, skips the deadlines
+    it overran; it completes, or stops on its gap bound, and its torque never leaves the band of
+    the paper's run."""
+    run = Run(tmp_path)
+    intruder = Intruder(run.channel)
+    stop = threading.Event()
+    flood_s, burst, max_frames = 1.0, 100, 100_000
+
+    def flood() -> None:
+        time.sleep(0.2)
+        deadline = time.monotonic() + flood_s
+        sent = 0
+        while not stop.is_set() and time.monotonic() < deadline and sent < max_frames:
+            for k in range(burst):
+                intruder.send(1 + (sent + k) % 0x7F, b"\xaa")
+            sent += burst
+            time.sleep(0.0005)
+
+    thread = threading.Thread(target=flood, daemon=True)
+    thread.start()
+    try:
+        code = run("--duration", "1.5", lockstep=False)
+    finally:
+        stop.set()
+        thread.join()
+        intruder.close()
+    s = run.summary()
+    assert code in (0, EXIT_FAULT), s["stop_reason"]
+    if code == EXIT_FAULT:
+        assert s["stop_reason"].startswith(("no sample used for ", "no TPDO from drive"))
+    assert s["frames"]["unexpected"] > 0
+    tau = read_samples(run.out / "samples.csv")
+    # The paper's run peaks at 46.3 and 3.9 N m; the issue saw 96 N m under such a flood.
+    assert np.max(np.abs(tau["tau1"])) < 60.0
+    assert np.max(np.abs(tau["tau2"])) < 6.0
+    assert_drives_stopped(arms, None)
+    capsys.readouterr()
+
+
+def test_a_tpdo_delayed_in_real_time_is_never_used_and_stops_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """Real time, drive 1's TPDOs 5 ms late from 0.5 s on: each lands about on a later SYNC,
+    where a loop without the counter took it for fresh (99 % of cycles). Here it is dropped, and
+    the run stops within loop.max_missed_cycles + 2 cycles of the fault."""
+    run = Run(tmp_path)
+    code = run("--inject", "delayed-tpdo:1@0.5", lockstep=False)
+    assert code == EXIT_FAULT
+    s = run.summary()
+    fault_cycle = round(0.5 / PERIOD)  # on the arm's clock: a cycle or two either way
+    first_missing = max(run.cycles()) + 1  # no sample from drive 1's late answers
+    assert fault_cycle - 2 <= first_missing <= fault_cycle + 2
+    assert s["stop_cycle"] - first_missing <= MAX_MISSED + 2
+    assert s["stop_reason"].startswith("no TPDO from drive 1 at cycle")
+    assert s["frames"]["late_tpdos"] >= 1
+    assert_stop_rpdos(rpdos_in(run.frames(), NODES), s["stop_cycle"], len(NODES))
+    assert_drives_stopped(arms, None)
+    capsys.readouterr()
+
+
+# --- a bus that blocks, signals: in a process of their own ---------------------------------
+def faulty_service(tmp_path: Path, *vfc_args: str) -> subprocess.Popen[str]:
+    argv = [sys.executable, "-m", "tests.faulty_bus", "block-sync-at", str(AT), "--",
+            "run", "--config", str(CONFIGS / "arm.yaml"), "--out", str(tmp_path / "run"),
+            "--no-figures", "--no-telemetry", "--lockstep", *SHORT,
+            "--set", f"bus.channel=vfc-block-{uuid.uuid4().hex[:8]}", *vfc_args]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.Popen(argv, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
+
+
+def wait_blocked(proc: subprocess.Popen[str]) -> list[str]:
+    """stderr up to the line saying the bus blocked."""
+    assert proc.stderr is not None
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if line.startswith("faulty_bus: blocking"):
+            return lines
+    raise AssertionError(f"the bus never blocked: {''.join(lines)}")
+
+
+def finish(proc: subprocess.Popen[str], lines: list[str]) -> tuple[int, str]:
+    try:
+        rest = proc.communicate(timeout=PROCESS_TIMEOUT_S)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, "".join(lines) + rest
+
+
+def test_a_send_that_blocks_is_interrupted_and_the_run_stops(tmp_path: Path) -> None:
+    """A bus whose send never returns (a full queue nobody reads): the watchdog interrupts it
+    after loop.stall_timeout_s, the stop's own first send blocks too and is given up, and the run
+    ends with exit 3, its run directory written, the reason in one line."""
+    proc = faulty_service(tmp_path)
+    lines = wait_blocked(proc)
+    blocked = time.monotonic()
+    code, err = finish(proc, lines)
+    elapsed = time.monotonic() - blocked
+    assert code == EXIT_FAULT, err
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["stop_reason"].startswith("the loop made no progress for ")
+    assert s["stop_cycle"] == AT
+    assert any(w.startswith("stop: ") and "blocked" in w for w in s["warnings"])
+    assert "NMT stop not sent: the CAN bus blocked" in s["warnings"]
+    assert elapsed < PROCESS_TIMEOUT_S
+
+
+@pytest.mark.parametrize(
+    ("signum", "reason", "stall_s"),
+    [
+        (signal.SIGTERM, "terminated (SIGTERM)", None),  # the stop's blocked send given up
+        (signal.SIGINT, "interrupted", None),
+        (signal.SIGTERM, "terminated (SIGTERM)", "30"),  # the stop blocks: the hard exit
+    ],
+)
+def test_a_signal_ends_the_process_within_a_second_while_the_bus_blocks(
+    tmp_path: Path, signum: int, reason: str, stall_s: str | None
+) -> None:
+    """SIGTERM or SIGINT while the loop is stuck in a send that never returns: the signal is
+    raised in the send, the stop's first send blocks too and is given up after
+    loop.stall_timeout_s; where that is longer, the process exits anyway. Either way within a
+    second, with the signal's exit code."""
+    extra = () if stall_s is None else ("--set", f"loop.stall_timeout_s={stall_s}")
+    proc = faulty_service(tmp_path, *extra)
+    lines = wait_blocked(proc)
+    time.sleep(0.05)
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    code, err = finish(proc, lines)
+    took = time.monotonic() - sent
+    assert code == EXIT_INTERRUPTED, err
+    assert took < SIGNAL_EXIT_S, err
+    if stall_s is None:
+        assert err.strip().splitlines()[-1] == f"vfc-hil: stopped: {reason}"
+        s = json.loads((tmp_path / "run" / "summary.json").read_text())
+        assert (s["outcome"], s["stop_reason"]) == ("interrupted", reason)
+    else:
+        assert "vfc-hil: the stop did not end within 0.8 s of a signal; exiting." in err
+
+
+def test_a_process_stopped_and_continued_stops_its_run(tmp_path: Path) -> None:
+    """SIGSTOP, 60 ms, SIGCONT (a real stall of the process, as a VM or a debugger makes):
+    more than loop.max_gap_s without a used sample, exit 3 with the reason."""
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
+            "--out", str(out), "--no-figures", "--no-telemetry", "--duration", "10",
+            "--set", "run.steady_state_from_s=0",
+            "--set", f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+    proc = subprocess.Popen(argv, cwd=REPO, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + PROCESS_TIMEOUT_S
+        samples = out / "samples.csv"
+        while not (samples.exists() and samples.stat().st_size > 10_000):  # the first chunk
+            assert time.monotonic() < deadline, "the run did not start"
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(STOPPED_FOR_S)
+        proc.send_signal(signal.SIGCONT)
+        _, err = proc.communicate(timeout=PROCESS_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == EXIT_FAULT, err
+    s = json.loads((out / "summary.json").read_text())
+    # The embedded arm stopped with the process: its drives' SYNC watchdog (100 ms) may see
+    # the silence first if the stop lasted longer than asked.
+    assert s["stop_reason"].startswith(("no sample used for ", "drive 1: EMCY 0x8240",
+                                        "drive 2: EMCY 0x8240"))  # fmt: skip
+    assert {d["state"] for d in s["drives"].values()} <= {st.value for st in STOPPED}
