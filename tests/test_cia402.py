@@ -1,9 +1,14 @@
-"""The CiA 402 codec: golden bytes for every frame, units, the state machine tables."""
+"""The CiA 402 codec: golden bytes for every frame, the SYNC counter and its echo, units, tables."""
 
 from __future__ import annotations
 
-import pytest
+import itertools
 
+import canopen
+import pytest
+from canopen.objectdictionary import ODVariable, datatypes
+
+from firmware_sim.node import EDS_PATH
 from vfc_hil.protocols import cia402 as p
 
 
@@ -134,3 +139,128 @@ def test_a_command_with_no_transition_leaves_the_state() -> None:
         p.State.SWITCH_ON_DISABLED
     )
     assert p.next_state(p.State.FAULT, p.Command.ENABLE_OPERATION) is p.State.FAULT
+
+
+# --- the SYNC counter and its echo in the statusword ------------------------------------------
+# Statuswords to echo into: every state as a drive reports it, with and without the other bits.
+STATUSWORDS = [
+    *(p.encode_statusword(state) for state in p.State),
+    *(p.encode_statusword(state, extra=0xFFFF) for state in p.State),
+    *(p.encode_statusword(state, extra=0) for state in p.State),
+    0x0000, 0x0237, 0xFFFF, 0x3EFF, 0xC100, 0x8337,
+]  # fmt: skip
+COUNTERS = range(1, p.SYNC_COUNTER_OVERFLOW + 1)
+
+
+def test_sync_bytes() -> None:
+    assert p.encode_sync(1) == b"\x01"
+    assert p.encode_sync(8) == b"\x08"
+    assert p.decode_sync(b"") is None  # a SYNC without a counter (0x1019 = 0)
+    assert p.decode_sync(b"\x05") == 5
+    assert p.decode_sync(bytearray(b"\x08")) == 8
+    assert p.decode_sync(b"\xf0") == 240  # CiA 301: any counter up to 240 is a valid SYNC
+    for counter in COUNTERS:
+        assert p.decode_sync(p.encode_sync(counter)) == counter
+
+
+@pytest.mark.parametrize("data", [b"\x00", b"\xf1", b"\xff", b"\x01\x00", bytes(8)])
+def test_malformed_syncs_are_value_errors(data) -> None:
+    with pytest.raises(ValueError, match=r"1\.\.240"):
+        p.decode_sync(data)
+
+
+@pytest.mark.parametrize("counter", [0, p.SYNC_COUNTER_OVERFLOW + 1, -1, 240])
+def test_sync_counters_outside_the_overflow_cannot_be_sent(counter) -> None:
+    with pytest.raises(ValueError, match="SYNC counter"):
+        p.encode_sync(counter)
+
+
+def test_the_sync_counter_runs_one_to_eight_then_one() -> None:
+    assert p.SYNC_COUNTER_OVERFLOW == 8
+    assert p.next_sync_counter(0) == 1  # the first SYNC
+    assert p.next_sync_counter(8) == 1
+    counter, seen = 0, []
+    for _ in range(2 * p.SYNC_COUNTER_OVERFLOW + 1):
+        counter = p.next_sync_counter(counter)
+        seen.append(counter)
+    assert seen == [1, 2, 3, 4, 5, 6, 7, 8, 1, 2, 3, 4, 5, 6, 7, 8, 1]
+
+
+def test_echo_bits_are_the_manufacturer_specific_ones() -> None:
+    assert p.SW_SYNC_ECHO_BITS == (8, 14, 15)
+    assert p.SW_SYNC_ECHO_MASK == 0xC100
+    assert 2 ** len(p.SW_SYNC_ECHO_BITS) == p.SYNC_COUNTER_OVERFLOW  # one echo per counter
+    # None of the bits CiA 402 defines: the state bits, voltage enabled, warning, remote, and
+    # 10-13 (target reached, internal limit active, two operation-mode specific ones).
+    bits_10_to_13 = 0x3C00
+    defined = 0x6F | p.SW_VOLTAGE_ENABLED | p.SW_WARNING | p.SW_REMOTE | bits_10_to_13
+    assert p.SW_SYNC_ECHO_MASK & defined == 0
+    # A lag of a whole overflow would echo the right counter: the loop, which stops at one
+    # unanswered SYNC more than the maximum, stops before that many.
+    assert p.MAX_UNANSWERED_SYNCS > 0
+    assert p.MAX_UNANSWERED_SYNCS + 1 < p.SYNC_COUNTER_OVERFLOW
+
+
+@pytest.mark.parametrize(
+    ("counter", "echo"),
+    [(None, 0), (1, 0x0100), (2, 0x4000), (3, 0x4100), (4, 0x8000), (5, 0x8100), (6, 0xC000),
+     (7, 0xC100), (8, 0x0000)],
+)  # fmt: skip
+def test_counter_bits_0_1_2_go_to_statusword_bits_8_14_15(counter, echo) -> None:
+    if counter is not None:
+        assert p.sync_echo(counter) == echo
+    assert p.with_sync_echo(0x0000, counter) == echo
+    assert p.with_sync_echo(0x0237, counter) == 0x0237 | echo
+
+
+def test_with_sync_echo_golden() -> None:
+    assert p.with_sync_echo(0x0237, 5) == 0x0237 | 1 << 8 | 1 << 15 == 0x8337
+    assert p.with_sync_echo(0xFFFF, 2) == 0x3EFF | 1 << 14 == 0x7EFF  # bits 8 and 15 cleared
+
+
+@pytest.mark.parametrize("statusword", STATUSWORDS)
+def test_with_sync_echo_changes_only_the_echo_bits(statusword) -> None:
+    outside = ~p.SW_SYNC_ECHO_MASK
+    for counter in [None, *COUNTERS]:
+        echoing = p.with_sync_echo(statusword, counter)
+        assert echoing & outside == statusword & outside, counter
+        assert echoing & p.SW_SYNC_ECHO_MASK == (0 if counter is None else p.sync_echo(counter))
+
+
+@pytest.mark.parametrize("statusword", STATUSWORDS)
+def test_a_new_echo_replaces_the_previous_one(statusword) -> None:
+    for first, second in itertools.product([None, *COUNTERS], repeat=2):
+        twice = p.with_sync_echo(p.with_sync_echo(statusword, first), second)
+        assert twice == p.with_sync_echo(statusword, second), (first, second)
+    assert p.with_sync_echo(statusword | p.SW_SYNC_ECHO_MASK, None) == (
+        statusword & ~p.SW_SYNC_ECHO_MASK
+    )
+
+
+@pytest.mark.parametrize("state", list(p.State))
+def test_the_echo_leaves_the_state_as_it_was(state) -> None:
+    for extra in (0, p.SW_REMOTE | p.SW_VOLTAGE_ENABLED, 0xFFFF):
+        statusword = p.encode_statusword(state, extra)
+        for counter in [None, *COUNTERS]:
+            assert p.decode_state(p.with_sync_echo(statusword, counter)) is state
+
+
+@pytest.mark.parametrize("statusword", STATUSWORDS)
+def test_echoed_counter_reads_back_the_three_low_bits(statusword) -> None:
+    for counter in COUNTERS:
+        assert p.echoed_counter(p.with_sync_echo(statusword, counter)) == counter & 0b111
+    assert p.echoed_counter(p.with_sync_echo(statusword, None)) == 0
+
+
+def test_every_counter_has_its_own_echo() -> None:
+    echoes = [p.with_sync_echo(0x0237, counter) for counter in COUNTERS]
+    assert len(set(echoes)) == p.SYNC_COUNTER_OVERFLOW
+    assert sorted(p.echoed_counter(e) for e in echoes) == list(range(p.SYNC_COUNTER_OVERFLOW))
+
+
+def test_eds_has_the_sync_counter_overflow_object() -> None:
+    od = canopen.import_od(str(EDS_PATH), 1)
+    var = od[p.OD_SYNC_COUNTER_OVERFLOW]
+    assert p.OD_SYNC_COUNTER_OVERFLOW == 0x1019
+    assert isinstance(var, ODVariable)
+    assert (var.data_type, var.access_type) == (datatypes.UNSIGNED8, "rw")

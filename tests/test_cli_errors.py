@@ -31,6 +31,12 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
         (["run", "--duration", "2"], "vfc-hil: error: --set: run.steady_state_from_s: (10 s) "
          "must be less than run.duration_s (2 s): the steady-state figures start there; for a "
          "short run lower it too, e.g. --set run.steady_state_from_s=0"),
+        (["run", "--set", "loop.max_gap_s=0.001"], "vfc-hil: error: --set: loop.max_gap_s: "
+         "(0.001 s) must be longer than loop.period_s (0.0025 s)"),
+        (["run", "--set", "limits.torque_step_nm=[5, 0]"],
+         "vfc-hil: error: --set: limits.torque_step_nm: must be > 0"),
+        (["run", "--set", "drives.torque_actual_tolerance_permille=-1"],
+         "vfc-hil: error: --set: drives.torque_actual_tolerance_permille: must be >= 0"),
         (["run", "--set", "nokey"], "vfc-hil: error: --set: nokey: expected key.path=value"),
         (["run", "--set", "loop.nope=1"], "vfc-hil: error: --set: loop.nope: unknown key"),
         (["simulate", "--set", "loop.period_s=0"],

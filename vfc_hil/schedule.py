@@ -55,11 +55,11 @@ class Schedule:
                 skipped += behind
                 cycle += behind
                 deadline = self.t0 + cycle * period
-            if (
+            while (
                 last_sync is not None
                 and deadline - last_sync < self.min_sync_gap_s
                 and cycle + 1 < self.cycles
-            ):
+            ):  # a SYNC more than a period late can be near the deadline after the next one
                 skipped += 1
                 cycle += 1
                 deadline = self.t0 + cycle * period
