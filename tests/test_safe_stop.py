@@ -49,6 +49,9 @@ TMPFS_SIZE = "48k"
 LOG_CHUNK_ROWS = 400  # run.log_chunk_rows of the defaults
 SIGNAL_EXIT_S = 1.0  # SIGINT and SIGTERM end the process within this, whatever the bus does
 PROCESS_TIMEOUT_S = 60.0
+FLOOD_STOPS = ("no sample used for ", "no TPDO from drive", "drive 1: EMCY 0x8240",
+               "drive 2: EMCY 0x8240", "drive 1: heartbeat lost", "drive 2: heartbeat lost",
+               "SYNC of cycle")  # fmt: skip
 STOPPED_FOR_S = 0.06  # longer than loop.max_gap_s, shorter than the drives' SYNC watchdog
 
 
@@ -441,13 +444,14 @@ def test_a_flood_of_foreign_frames_is_counted_and_never_moves_the_torque_beyond_
         intruder.close()
     s = run.summary()
     assert code in (0, EXIT_FAULT), s["stop_reason"]
-    if code == EXIT_FAULT:
-        assert s["stop_reason"].startswith(("no sample used for ", "no TPDO from drive"))
+    if code == EXIT_FAULT:  # the time it costs, seen by the loop or by the drives' watchdogs
+        assert s["stop_reason"].startswith(FLOOD_STOPS), s["stop_reason"]
     assert s["frames"]["unexpected"] > 0
     tau = read_samples(run.out / "samples.csv")
     # The paper's run peaks at 46.3 and 3.9 N m; the issue saw 96 N m under such a flood.
-    assert np.max(np.abs(tau["tau1"])) < 60.0
-    assert np.max(np.abs(tau["tau2"])) < 6.0
+    peaks = (np.max(np.abs(tau["tau1"])), np.max(np.abs(tau["tau2"])))
+    assert peaks[0] < 60.0, (peaks, s["stop_reason"])
+    assert peaks[1] < 6.0, (peaks, s["stop_reason"])
     assert_drives_stopped(arms, None)
     capsys.readouterr()
 
@@ -559,9 +563,10 @@ def test_a_process_stopped_and_continued_stops_its_run(tmp_path: Path) -> None:
     """SIGSTOP, 60 ms, SIGCONT (a real stall of the process, as a VM or a debugger makes):
     more than loop.max_gap_s without a used sample, exit 3 with the reason."""
     out = tmp_path / "run"
+    can_log = tmp_path / "run.log"
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
             "--out", str(out), "--no-figures", "--no-telemetry", "--duration", "10",
-            "--set", "run.steady_state_from_s=0",
+            "--set", "run.steady_state_from_s=0", "--can-log", str(can_log),
             "--set", f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}"]  # fmt: skip
     proc = subprocess.Popen(argv, cwd=REPO, stderr=subprocess.PIPE, text=True)
     try:
@@ -586,3 +591,4 @@ def test_a_process_stopped_and_continued_stops_its_run(tmp_path: Path) -> None:
     assert s["stop_reason"].startswith(("no sample used for ", "drive 1: EMCY 0x8240",
                                         "drive 2: EMCY 0x8240"))  # fmt: skip
     assert {d["state"] for d in s["drives"].values()} <= {st.value for st in STOPPED}
+    assert_stop_rpdos(rpdos_in(can.LogReader(can_log), NODES), s["stop_cycle"], len(NODES))

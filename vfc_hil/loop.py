@@ -241,6 +241,8 @@ class CyclicLoop:
             p.HEARTBEAT_BASE + settings.master_node_id, p.encode_heartbeat(p.NmtState.OPERATIONAL)
         )
         self._rpdo = [frame(p.RPDO1_BASE + d.node_id, bytes(4)) for d in drives]
+        self._rpdo_names = [f"RPDO to drive {d.node_id}" for d in drives]
+        self._rated = [d.rated_torque_nm for d in drives]
 
     # --- the bus: every send and receive bounded, every failure a fault ----------------------
     def _send(self, msg: can.Message, what: str) -> None:
@@ -269,10 +271,11 @@ class CyclicLoop:
         return bits
 
     def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
+        commanded = self._commanded
         for i, (msg, permille) in enumerate(zip(self._rpdo, torques_permille, strict=True)):
             msg.data = bytearray(p.encode_rpdo(controlword, permille))
-            self._send(msg, f"RPDO to drive {self.drives[i].node_id}")
-            self._commanded[i] = permille
+            self._send(msg, self._rpdo_names[i])
+            commanded[i] = permille
 
     # --- frames ------------------------------------------------------------------------------
     def _collect_some(
@@ -286,10 +289,10 @@ class CyclicLoop:
         missing = len(self.drives)
         clock = self.clock
         signals = self._signals
+        echoed = p.echoed_counter
         while missing:
             now = clock()
-            signals.beat()
-            if not stopping:
+            if not stopping and signals.pending is not None:
                 signals.check()
             if now >= self._next_heartbeat:
                 self._beat(now)
@@ -298,6 +301,7 @@ class CyclicLoop:
             wait = min(until, self._next_heartbeat) - now
             msg = self._recv(wait if wait > 0.0 else 0.0)
             if msg is None:
+                signals.beat()  # a wait, not a stall
                 if clock() >= until:
                     return got
                 continue
@@ -313,7 +317,7 @@ class CyclicLoop:
             tpdo = self._tpdo(i, msg)
             if tpdo is None:
                 continue
-            echo = p.echoed_counter(tpdo[0])
+            echo = echoed(tpdo[0])
             if echo != bits or got[i] is not None:
                 if stopping:
                     with contextlib.suppress(LoopStop):
@@ -506,7 +510,8 @@ class CyclicLoop:
         state = self.bus.state
         if state is not can.BusState.ACTIVE:
             raise LoopStop(f"CAN bus: the controller is {BUS_STATE_WORDS.get(state, state.name)}")
-        self._signals.check()
+        if self._signals.pending is not None:
+            self._signals.check()
         tel = self.telemetry
         if tel is not None and tel.stop_requested.is_set():
             raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
@@ -645,7 +650,7 @@ class CyclicLoop:
         clock = self.clock
         timing = self.timing
         cycle = st.cycle
-        rated = [d.rated_torque_nm for d in self.drives]
+        rated = self._rated
         tau = step.tau
         t = cycle * s.period_s if s.lockstep else t_sync - self._t0
         breach = self.safety.check(step) if self.safety is not None else None
@@ -658,7 +663,7 @@ class CyclicLoop:
             raise LoopStop(f"{breach or f'non-finite torque {tau}'} at cycle {cycle}")
         if self.slew is not None:
             tau = self.slew(tau)
-        permille = [p.torque_to_permille(tau[i], rated[i]) for i in range(len(rated))]
+        permille = [p.torque_to_permille(tau[0], rated[0]), p.torque_to_permille(tau[1], rated[1])]
         self._send_rpdos(ENABLE, permille)
         t_out = clock()
         timing.lateness.add(lateness)

@@ -166,15 +166,16 @@ class SamplePlausibility:
             return None
         qd = ((q[0] - prev[0]) / dt, (q[1] - prev[1]) / dt)
         span = 0.5 * (dt + self._dt) if self._dt > 0.0 else dt
-        for joint in range(2):
-            acc = (qd[joint] - self._qd[joint]) / span
-            if not abs(acc) <= self.max_accel[joint]:  # `not <=` also refuses NaN
-                return (
-                    f"joint {joint + 1}: implausible sample, it implies {acc:.3g} rad/s^2 "
-                    f"(limit {self.max_accel[joint]:.3g})"
-                )
-        self._q, self._qd, self._dt = q, qd, dt
-        return None
+        a1 = (qd[0] - self._qd[0]) / span
+        a2 = (qd[1] - self._qd[1]) / span
+        m1, m2 = self.max_accel
+        if -m1 <= a1 <= m1 and -m2 <= a2 <= m2:  # NaN fails too
+            self._q, self._qd, self._dt = q, qd, dt
+            return None
+        joint, acc, bound = (1, a1, m1) if not -m1 <= a1 <= m1 else (2, a2, m2)
+        return (
+            f"joint {joint}: implausible sample, it implies {acc:.3g} rad/s^2 (limit {bound:.3g})"
+        )
 
 
 class TorqueSlew:

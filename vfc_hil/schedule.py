@@ -14,11 +14,10 @@ Lockstep has no deadlines: the next cycle is due as soon as the last one is done
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True)
-class Slot:
+class Slot(NamedTuple):
     """The next cycle to run: its index, its deadline, and how many deadlines were skipped."""
 
     cycle: int

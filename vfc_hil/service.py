@@ -1,7 +1,8 @@
 """`vfc-hil run`: the service over CAN, from opening the bus to the last NMT stop.
 
-Configure (bus, drives over SDO/NMT), activate (enable), run the cyclic loop, deactivate
-(quick stop, disable, NMT stop), and always leave a complete run directory behind.
+The bus, the telemetry, the CAN log and the embedded arm around the drives' lifecycle
+(`vfc_hil.lifecycle`: configure, activate, cycles, deactivate, on_error), and always a complete
+run directory behind.
 """
 
 from __future__ import annotations
@@ -16,21 +17,15 @@ from typing import Any
 
 import can
 
-from .build import build_controller, build_field
 from .config import Clock, Config, ConfigError
 from .controllers import ControlStep
-from .drive_master import DriveError, DriveMaster
 from .histogram import DurationHistogram
-from .loop import CyclicLoop, LoopResult, LoopSettings, Timing
-from .realtime import realtime_settings
-from .safety import SafetyLimits, SafetyMonitor, TorqueSlew, plausibility_from_config
+from .lifecycle import DriveLifecycle
+from .loop import LoopResult, Timing
 from .samplelog import SampleLog
-from .signals import NotedSignal, Stalled, Terminated, signals_noted
+from .signals import signals_noted
 
 US_PER_S = 1e6
-MS_PER_S = 1e3
-STARTUP_STALL_SDO_TIMEOUTS = 3  # see run_over_can
-SHUTDOWN_CYCLES = 5  # cycles allowed for each step of the stop (quick stop, disable voltage)
 
 
 class BusError(Exception):
@@ -169,8 +164,9 @@ def run_over_can(
     can_log: Path | None = None,
     status: Callable[[float, ControlStep, float, float], None] | None = None,
 ) -> RunOutcome:
-    """Configure, activate, cycle, deactivate. Whatever goes wrong at any step, the drives the
-    service touched are stopped before anything else, and the outcome says what it was."""
+    """The drives' lifecycle (`vfc_hil.lifecycle`) inside the bus, the telemetry, the CAN log
+    and the embedded arm. Whatever goes wrong at any step, the drives the service touched are
+    stopped before anything else, and the outcome says what it was."""
     warnings: list[str] = []
     bus = open_bus(cfg)
     try:
@@ -182,42 +178,21 @@ def run_over_can(
         ):
             if telemetry is not None:
                 telemetry.event("state", "starting: drives being configured")
-            master = DriveMaster(cfg, bus, interrupted=signals.check)
-            # Start-up checks for signals between its steps; an SDO exchange, retried once,
-            # takes up to two SDO timeouts. Longer without a check is a blocked call.
-            signals.watch_stalls(STARTUP_STALL_SDO_TIMEOUTS * cfg.drives.sdo_timeout_s
-                                 + cfg.loop.stall_timeout_s)  # fmt: skip
+            drives = DriveLifecycle(cfg, bus, log, lockstep, signals, warnings, status=status,
+                                    telemetry=telemetry, arm=arm)  # fmt: skip
             try:
-                master.connect()
-                if arm is not None:
-                    arm.start()
-                loop = _configure_and_activate(cfg, master, bus, log, lockstep, status, telemetry,
-                                               signals)  # fmt: skip
+                drives.configure()
+                drives.activate()
             except BaseException as exc:  # every way out of start-up, a bug's too
-                # Every drive start-up touched is disabled first (best effort, drive by drive).
-                signals.watch_stop()
-                warnings.extend(master.disable_all())
-                master.release_bus()
-                result = _startup_result(exc)
+                result = drives.on_error(exc)
                 if telemetry is not None:
                     kind = "stop" if result.outcome == "interrupted" else "fault"
                     telemetry.event(kind, f"{result.stop_reason} during start-up", cycle=0)
                 return RunOutcome(result, warnings, None)
-            master.release_bus()
             if telemetry is not None:
                 telemetry.event("state", f"running {cfg.controller.kind}", t=0.0, cycle=0)
-            try:
-                with realtime_settings(cfg.loop, warnings):
-                    result = loop.run()  # never raises: its stop comes first on every way out
-            except BaseException as exc:  # realtime_settings itself, around the loop
-                loop.shut_down()
-                result = LoopResult("error", f"internal error: {exc!r}", 0, loop.timing,
-                                    dict(loop.statuswords), error=exc)  # fmt: skip
-            warnings.extend(f"stop: {failure}" for failure in result.stop_failures)
-            if result.bus_blocked:
-                warnings.append("NMT stop not sent: the CAN bus blocked")
-            else:
-                warnings.extend(master.nmt_stop())
+            result = drives.cycles()  # never raises: the stop comes first on every way out
+            drives.deactivate(result)
             reaction = None
             requested = None if telemetry is None else telemetry.stop_requested_at
             if requested is not None and result.stopped_at is not None:
@@ -234,74 +209,6 @@ def run_over_can(
             bus.shutdown()
     # Read after the publisher closed: its last batches are out and counted.
     return RunOutcome(result, warnings, _telemetry_stats(telemetry), reaction)
-
-
-def _configure_and_activate(
-    cfg: Config,
-    master: DriveMaster,
-    bus: can.BusABC,
-    log: SampleLog,
-    lockstep: bool,
-    status: Callable[[float, ControlStep, float, float], None] | None,
-    telemetry: Any,
-    signals: NotedSignal,
-) -> CyclicLoop:
-    """Communication up (SDO/NMT), the loop built from what the drives reported, power up."""
-    infos = master.configure()
-    field = build_field(cfg)
-    counts = (infos[0].counts_per_rev, infos[1].counts_per_rev)
-    controller = build_controller(cfg, field, counts_per_rev=counts)
-    lp = cfg.loop
-    settings = LoopSettings(
-        period_s=lp.period_s,
-        cycles=cfg.cycles,
-        lockstep=lockstep,
-        feedback_timeout_s=lp.lockstep_timeout_s if lockstep else lp.feedback_timeout_s,
-        spin_s=lp.spin_s,
-        master_node_id=cfg.master.node_id,
-        heartbeat_period_s=cfg.master.heartbeat_period_ms / MS_PER_S,
-        status_interval_s=lp.status_interval_s,
-        shutdown_cycles=SHUTDOWN_CYCLES,
-        max_missed_cycles=lp.max_missed_cycles,
-        heartbeat_timeout_s=cfg.drives.heartbeat_timeout_ms / MS_PER_S,
-        max_malformed_cycles=lp.max_malformed_cycles,
-        sync_send_tolerance_s=lp.sync_send_tolerance_s,
-        min_sync_gap_s=lp.min_sync_gap_periods * lp.period_s,
-        send_timeout_s=lp.send_timeout_s,
-        max_gap_s=lp.max_gap_s,
-        # Lockstep may wait lockstep_timeout_s for a TPDO, beating all the while.
-        stall_s=lp.stall_timeout_s,
-        max_error_frame_cycles=lp.max_error_frame_cycles,
-        torque_actual_tolerance_permille=cfg.drives.torque_actual_tolerance_permille,
-        # The stop's waits are real time's, in lockstep too: a drive that does not answer the
-        # stop is not waited for as long as a lockstep cycle may wait.
-        shutdown_wait_s=max(lp.period_s, lp.feedback_timeout_s),
-    )
-    loop = CyclicLoop(
-        bus, settings, controller, field, infos, log, status=status, telemetry=telemetry,
-        safety=SafetyMonitor(SafetyLimits.from_config(cfg)), signals=signals,
-        plausibility=plausibility_from_config(cfg, counts),
-        slew=TorqueSlew(cfg.limits.torque_step_nm),
-    )  # fmt: skip
-    master.enable()
-    signals.check()
-    return loop
-
-
-def _startup_result(exc: BaseException) -> LoopResult:
-    """What ended start-up, as the loop would describe it."""
-    error = None
-    if isinstance(exc, DriveError | Stalled):
-        outcome, reason = "stopped", str(exc)
-    elif isinstance(exc, KeyboardInterrupt):
-        outcome = "interrupted"
-        reason = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-    elif isinstance(exc, can.CanError | OSError):
-        outcome, reason = "stopped", f"CAN bus: {exc}"
-    else:
-        outcome, error = "error", exc
-        reason = f"internal error during start-up: {type(exc).__name__}: {exc}"
-    return LoopResult(outcome, reason, 0, Timing(), {}, error=error)
 
 
 def _telemetry_stats(telemetry: Any) -> dict[str, Any] | None:

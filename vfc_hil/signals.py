@@ -76,7 +76,7 @@ class NotedSignal:
 
     def check(self) -> None:
         """Raise the noted signal, if one came. A check is progress too: see `beat`."""
-        self.last_beat = time.monotonic()
+        self.last_beat = time.monotonic()  # start-up's steps beat this way
         if self.pending is not None:
             self.acted = True
             raise self.pending

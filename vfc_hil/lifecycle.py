@@ -1,0 +1,161 @@
+"""The drives' lifecycle, after ros2_control's hardware components: each step has one meaning,
+and every way out of any of them ends in a defined state.
+
+    configure   communication up: NMT reset, boot-up, SDO configuration, NMT start; the loop
+                built from what the drives reported (rated torque, encoder resolution)
+    activate    power up: shutdown -> switch on -> enable operation, over SDO
+    cycles      the cyclic loop (`vfc_hil.loop`), which runs the stop (zero torque and quick stop,
+                then disable voltage) first on every way out of its cycles
+    deactivate  NMT stop, once the cycles' stop is done
+    on_error    the way out of configure or activate, whatever raised: every drive start-up
+                touched is disabled (SDO) and NMT stopped, drive by drive, best effort
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import can
+
+from .build import build_controller, build_field
+from .config import Config
+from .controllers import ControlStep
+from .drive_master import DriveError, DriveInfo, DriveMaster
+from .loop import CyclicLoop, LoopResult, LoopSettings, Timing
+from .realtime import realtime_settings
+from .safety import SafetyLimits, SafetyMonitor, TorqueSlew, plausibility_from_config
+from .samplelog import SampleLog
+from .signals import NotedSignal, Stalled, Terminated
+
+MS_PER_S = 1e3
+SHUTDOWN_CYCLES = 5  # cycles allowed for each step of the stop (quick stop, disable voltage)
+# Start-up checks for signals between its steps; an SDO exchange, retried once, takes up to two
+# SDO timeouts. Longer than this many, plus the loop's stall bound, without a check is a
+# blocked call.
+STARTUP_STALL_SDO_TIMEOUTS = 3
+
+
+class DriveLifecycle:
+    """configure -> activate -> cycles -> deactivate, or on_error out of the first two."""
+
+    def __init__(
+        self,
+        cfg: Config,
+        bus: can.BusABC,
+        log: SampleLog,
+        lockstep: bool,
+        signals: NotedSignal,
+        warnings: list[str],
+        status: Callable[[float, ControlStep, float, float], None] | None = None,
+        telemetry: Any = None,
+        arm: Any = None,
+    ) -> None:
+        self.cfg = cfg
+        self.bus = bus
+        self.log = log
+        self.lockstep = lockstep
+        self.signals = signals
+        self.warnings = warnings
+        self.status = status
+        self.telemetry = telemetry
+        self.arm = arm  # the embedded simulated arm, started with the communication
+        self.master = DriveMaster(cfg, bus, interrupted=signals.check)
+        self.loop: CyclicLoop | None = None
+
+    def configure(self) -> None:
+        cfg = self.cfg
+        self.signals.watch_stalls(
+            STARTUP_STALL_SDO_TIMEOUTS * cfg.drives.sdo_timeout_s + cfg.loop.stall_timeout_s
+        )
+        self.master.connect()
+        if self.arm is not None:
+            self.arm.start()
+        infos = self.master.configure()
+        self.loop = self._build_loop(infos)
+
+    def activate(self) -> None:
+        self.master.enable()
+        self.signals.check()
+        self.master.release_bus()  # from here the loop alone reads the bus
+
+    def cycles(self) -> LoopResult:
+        """The cyclic loop; it never raises: its stop comes first on every way out."""
+        loop = self.loop
+        assert loop is not None, "cycles before configure"
+        try:
+            with realtime_settings(self.cfg.loop, self.warnings):
+                return loop.run()
+        except BaseException as exc:  # realtime_settings itself, around the loop
+            loop.shut_down()
+            return LoopResult("error", f"internal error: {exc!r}", 0, loop.timing,
+                              dict(loop.statuswords), error=exc)  # fmt: skip
+
+    def deactivate(self, result: LoopResult) -> None:
+        """NMT stop, drive by drive; not tried on a bus that blocked the stop already."""
+        self.warnings.extend(f"stop: {failure}" for failure in result.stop_failures)
+        if result.bus_blocked:
+            self.warnings.append("NMT stop not sent: the CAN bus blocked")
+        else:
+            self.warnings.extend(self.master.nmt_stop())
+
+    def on_error(self, exc: BaseException) -> LoopResult:
+        """Every drive start-up touched disabled first; then what ended start-up, described."""
+        self.signals.watch_stop()
+        self.warnings.extend(self.master.disable_all())
+        self.master.release_bus()
+        return _startup_result(exc)
+
+    def _build_loop(self, infos: list[DriveInfo]) -> CyclicLoop:
+        cfg = self.cfg
+        field = build_field(cfg)
+        counts = (infos[0].counts_per_rev, infos[1].counts_per_rev)
+        controller = build_controller(cfg, field, counts_per_rev=counts)
+        lp = cfg.loop
+        settings = LoopSettings(
+            period_s=lp.period_s,
+            cycles=cfg.cycles,
+            lockstep=self.lockstep,
+            feedback_timeout_s=lp.lockstep_timeout_s if self.lockstep else lp.feedback_timeout_s,
+            spin_s=lp.spin_s,
+            master_node_id=cfg.master.node_id,
+            heartbeat_period_s=cfg.master.heartbeat_period_ms / MS_PER_S,
+            status_interval_s=lp.status_interval_s,
+            shutdown_cycles=SHUTDOWN_CYCLES,
+            max_missed_cycles=lp.max_missed_cycles,
+            heartbeat_timeout_s=cfg.drives.heartbeat_timeout_ms / MS_PER_S,
+            max_malformed_cycles=lp.max_malformed_cycles,
+            sync_send_tolerance_s=lp.sync_send_tolerance_s,
+            min_sync_gap_s=lp.min_sync_gap_periods * lp.period_s,
+            send_timeout_s=lp.send_timeout_s,
+            max_gap_s=lp.max_gap_s,
+            # Lockstep may wait lockstep_timeout_s for a TPDO, beating all the while.
+            stall_s=lp.stall_timeout_s,
+            max_error_frame_cycles=lp.max_error_frame_cycles,
+            torque_actual_tolerance_permille=cfg.drives.torque_actual_tolerance_permille,
+            # The stop's waits are real time's, in lockstep too: a drive that does not answer
+            # the stop is not waited for as long as a lockstep cycle may wait.
+            shutdown_wait_s=max(lp.period_s, lp.feedback_timeout_s),
+        )
+        return CyclicLoop(
+            self.bus, settings, controller, field, infos, self.log, status=self.status,
+            telemetry=self.telemetry, safety=SafetyMonitor(SafetyLimits.from_config(cfg)),
+            signals=self.signals, plausibility=plausibility_from_config(cfg, counts),
+            slew=TorqueSlew(cfg.limits.torque_step_nm),
+        )  # fmt: skip
+
+
+def _startup_result(exc: BaseException) -> LoopResult:
+    """What ended start-up, as the loop would describe it."""
+    error = None
+    if isinstance(exc, DriveError | Stalled):
+        outcome, reason = "stopped", str(exc)
+    elif isinstance(exc, KeyboardInterrupt):
+        outcome = "interrupted"
+        reason = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+    elif isinstance(exc, can.CanError | OSError):
+        outcome, reason = "stopped", f"CAN bus: {exc}"
+    else:
+        outcome, error = "error", exc
+        reason = f"internal error during start-up: {type(exc).__name__}: {exc}"
+    return LoopResult(outcome, reason, 0, Timing(), {}, error=error)
