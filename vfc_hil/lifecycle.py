@@ -102,7 +102,10 @@ class DriveLifecycle:
     def on_error(self, exc: BaseException) -> LoopResult:
         """Every drive start-up touched disabled first; then what ended start-up, described."""
         self.signals.watch_stop()
-        self.warnings.extend(self.master.disable_all())
+        try:
+            self.warnings.extend(self.master.disable_all())
+        except Stalled as blocked:  # a send of it blocked: the bus carries nothing now
+            self.warnings.append(f"disable not finished: {blocked}")
         self.master.release_bus()
         return _startup_result(exc)
 

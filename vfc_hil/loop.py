@@ -262,13 +262,13 @@ class CyclicLoop:
         self._send(self._heartbeat, "service's heartbeat")
         self._next_heartbeat = now + self.s.heartbeat_period_s
 
-    def _send_sync(self, cycle: int) -> int:
-        """The next SYNC, with its counter; returns the counter's bits a TPDO echoes."""
+    def _next_sync(self, cycle: int) -> tuple[can.Message, int]:
+        """The SYNC of `cycle`, with the next counter, and the counter's bits a TPDO echoes;
+        taken before the deadline, so that nothing but the send comes after it."""
         self._counter = p.next_sync_counter(self._counter)
         bits = self._counter & COUNTER_BITS
         self._sent_in[bits] = cycle
-        self._send(self._syncs[self._counter - 1], "SYNC")
-        return bits
+        return self._syncs[self._counter - 1], bits
 
     def _send_rpdos(self, controlword: int, torques_permille: list[int]) -> None:
         commanded = self._commanded
@@ -482,9 +482,12 @@ class CyclicLoop:
                 timing.skipped_cycles += slot.skipped
                 st.gap += slot.skipped
             self._check_gap(st)
+            sync, bits = self._next_sync(slot.cycle)
             if not s.lockstep:
                 self._wait_until(slot.deadline)
-            self._cycle(st, slot.deadline)
+            t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
+            self._send(sync, "SYNC")
+            self._cycle(st, slot.deadline, t_sync, bits)
 
     def _housekeeping(self, st: CycleState) -> None:
         """Between cycles: what came since the last one, the heartbeats, a signal, a remote
@@ -555,13 +558,12 @@ class CyclicLoop:
         if st.missed == 1 and self.telemetry is not None:
             self.telemetry.event("fault", f"tolerated: {reason}", cycle=st.cycle)
 
-    def _cycle(self, st: CycleState, deadline: float) -> None:
+    def _cycle(self, st: CycleState, deadline: float, t_sync: float, bits: int) -> None:
+        """The rest of a cycle whose SYNC (counter bits `bits`) left at `t_sync`."""
         s = self.s
         clock = self.clock
         timing = self.timing
         cycle = st.cycle
-        t_sync = clock()  # the SYNC leaves now: python-can's send time is not lateness
-        bits = self._send_sync(cycle)
         st.last_sync = t_sync
         # The drives latch their encoders when the SYNC reaches the bus, somewhere in this
         # send. If it took long (the thread was preempted), that instant is not known well
