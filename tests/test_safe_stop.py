@@ -49,6 +49,9 @@ TMPFS_SIZE = "48k"
 LOG_CHUNK_ROWS = 400  # run.log_chunk_rows of the defaults
 SIGNAL_EXIT_S = 1.0  # SIGINT and SIGTERM end the process within this, whatever the bus does
 PROCESS_TIMEOUT_S = 60.0
+# Real-time tests here are about one fault each: a SYNC send slowed by a busy machine (the CAN
+# log's thread shares this process) must not stop them first, five in a row, as it may.
+CALM = ("--set", "loop.sync_send_tolerance_s=0.002")
 FLOOD_STOPS = ("no sample used for ", "no TPDO from drive", "drive 1: EMCY 0x8240",
                "drive 2: EMCY 0x8240", "drive 1: heartbeat lost", "drive 2: heartbeat lost",
                "SYNC of cycle")  # fmt: skip
@@ -403,7 +406,7 @@ def test_a_stall_longer_than_max_gap_is_a_safe_stop(
 
     install(monkeypatch, after=after)
     run = Run(tmp_path)
-    assert run(lockstep=False) == EXIT_FAULT
+    assert run(*CALM, lockstep=False) == EXIT_FAULT
     s = run.summary()
     assert s["stop_reason"].startswith("no sample used for ")
     assert "loop.max_gap_s 30 ms" in s["stop_reason"]
@@ -437,7 +440,7 @@ def test_a_flood_of_foreign_frames_is_counted_and_never_moves_the_torque_beyond_
     thread = threading.Thread(target=flood, daemon=True)
     thread.start()
     try:
-        code = run("--duration", "1.5", lockstep=False)
+        code = run("--duration", "1.5", *CALM, lockstep=False)
     finally:
         stop.set()
         thread.join()
@@ -463,12 +466,12 @@ def test_a_tpdo_delayed_in_real_time_is_never_used_and_stops_the_run(
     where a loop without the counter took it for fresh (99 % of cycles). Here it is dropped, and
     the run stops within loop.max_missed_cycles + 2 cycles of the fault."""
     run = Run(tmp_path)
-    code = run("--inject", "delayed-tpdo:1@0.5", lockstep=False)
-    assert code == EXIT_FAULT
+    code = run("--inject", "delayed-tpdo:1@0.5", *CALM, lockstep=False)
     s = run.summary()
+    assert code == EXIT_FAULT, s["stop_reason"]
     fault_cycle = round(0.5 / PERIOD)  # on the arm's clock: a cycle or two either way
     first_missing = max(run.cycles()) + 1  # no sample from drive 1's late answers
-    assert fault_cycle - 2 <= first_missing <= fault_cycle + 2
+    assert fault_cycle - 2 <= first_missing <= fault_cycle + 2, s["stop_reason"]
     assert s["stop_cycle"] - first_missing <= MAX_MISSED + 2
     assert s["stop_reason"].startswith("no TPDO from drive 1 at cycle")
     assert s["frames"]["late_tpdos"] >= 1

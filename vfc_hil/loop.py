@@ -290,6 +290,10 @@ class CyclicLoop:
         clock = self.clock
         signals = self._signals
         echoed = p.echoed_counter
+        # While stopping, a fault that another frame shows is not raised (see above).
+        other_fault: contextlib.AbstractContextManager[None] = (
+            contextlib.suppress(LoopStop) if stopping else contextlib.nullcontext()
+        )
         while missing:
             now = clock()
             if not stopping and signals.pending is not None:
@@ -308,10 +312,7 @@ class CyclicLoop:
             cob = msg.arbitration_id
             i = self._tpdo_index.get(cob)
             if i is None:
-                if stopping:
-                    with contextlib.suppress(LoopStop):
-                        self._other_frame(cob, msg)
-                else:
+                with other_fault:
                     self._other_frame(cob, msg)
                 continue
             tpdo = self._tpdo(i, msg)
@@ -319,10 +320,7 @@ class CyclicLoop:
                 continue
             echo = echoed(tpdo[0])
             if echo != bits or got[i] is not None:
-                if stopping:
-                    with contextlib.suppress(LoopStop):
-                        self._stale_tpdo(i, echo)
-                else:
+                with other_fault:
                     self._stale_tpdo(i, echo)
                 continue
             got[i] = tpdo
