@@ -19,6 +19,7 @@ from typing import Any, Final
 
 import can
 
+from vfc_hil import __version__
 from vfc_hil.cliargs import add_config_arguments, add_inject_argument
 from vfc_hil.config import Clock, Config, ConfigError, load_config, with_injection
 
@@ -51,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
         "wall-clock time between SYNCs; default: loop.clock of the configuration",
     )
     add_inject_argument(p, into="the drives")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
 
 

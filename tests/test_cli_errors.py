@@ -25,12 +25,9 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          "choice: 'pid' (choose from 'inverse_dynamics', 'two_loop')"),
         (["simulate", "--duration", "abc"],
          "vfc-hil simulate: error: argument --duration: invalid float value: 'abc'"),
-        (["run", "--duration", "-1"], "vfc-hil: error: --set: run.duration_s: must be > 0"),
+        (["run", "--duration", "-1"], "vfc-hil: error: --duration: run.duration_s: must be > 0"),
         (["simulate", "--duration", "nan"],
-         "vfc-hil: error: --set: run.duration_s: must be a number, got 'nan'"),
-        (["run", "--duration", "2"], "vfc-hil: error: --set: run.steady_state_from_s: (10 s) "
-         "must be less than run.duration_s (2 s): the steady-state figures start there; for a "
-         "short run lower it too, e.g. --set run.steady_state_from_s=0"),
+         "vfc-hil: error: --duration: run.duration_s: must be a number, got 'nan'"),
         (["run", "--set", "loop.max_gap_s=0.001"], "vfc-hil: error: --set: loop.max_gap_s: "
          "(0.001 s) must be longer than loop.period_s (0.0025 s)"),
         (["run", "--set", "limits.torque_step_nm=[5, 0]"],
@@ -39,6 +36,8 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          "vfc-hil: error: --set: drives.torque_actual_tolerance_permille: must be >= 0"),
         (["run", "--set", "nokey"], "vfc-hil: error: --set: nokey: expected key.path=value"),
         (["run", "--set", "loop.nope=1"], "vfc-hil: error: --set: loop.nope: unknown key"),
+        (["simulate", "--set", "loop.perod_s=1"],
+         "vfc-hil: error: --set: loop.perod_s: unknown key (did you mean 'period_s'?)"),
         (["simulate", "--set", "loop.period_s=0"],
          "vfc-hil: error: --set: loop.period_s: must be > 0"),
         (["run", "-c", "/nonexistent.yaml"], "vfc-hil: error: /nonexistent.yaml: no such file"),
@@ -52,7 +51,7 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          f"vfc-hil: error: {ARM}: simulator.embedded: the embedded simulated arm needs "
          "bus.interface: virtual, not 'nonesuch'; run `firmware-sim --config FILE` beside the "
          "service"),
-        (["monitor", "--zenoh-connect", "tcp/10.0.0.1:7447"], "vfc-hil: error: --set: "
+        (["monitor", "--zenoh-connect", "tcp/10.0.0.1:7447"], "vfc-hil: error: --zenoh-connect: "
          "zenoh.connect: endpoint 'tcp/10.0.0.1:7447' is not tcp/127.0.0.1:PORT: only loopback "
          "TCP is allowed here"),
         (["record"], "vfc-hil record: error: the following arguments are required: --out"),
@@ -76,3 +75,13 @@ def test_bad_command_line(
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1] == message
     assert not (tmp_path / "runs").exists()
+
+
+def test_firmware_sim_has_a_version(capsys: pytest.CaptureFixture[str]) -> None:
+    from firmware_sim.cli import main as firmware_sim
+    from vfc_hil import __version__
+
+    with pytest.raises(SystemExit) as exit_info:
+        firmware_sim(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"firmware-sim {__version__}"

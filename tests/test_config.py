@@ -7,6 +7,7 @@ The good cases use `load_config` directly.
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import pytest
@@ -268,16 +269,10 @@ BAD_FILES = [
     pytest.param("arm: cicese\n", "arm", "must be a mapping", id="string-for-arm"),
     # the run
     pytest.param(
-        "run:\n  duration_s: 10\n  steady_state_from_s: 10\n",
-        "run.steady_state_from_s",
-        "(10 s) must be less than run.duration_s (10 s)",
-        id="steady-state-equals-duration",
-    ),
-    pytest.param(
-        "run:\n  duration_s: 5\n",
-        "run.steady_state_from_s",
-        "(10 s) must be less than run.duration_s (5 s)",
-        id="steady-state-after-duration",
+        "run:\n  duration_s: 5\n  duration_s: 6\n",
+        "",
+        "line 3, column 3: invalid YAML: duplicate key 'duration_s'",
+        id="duplicate-key",
     ),
     pytest.param(
         "run:\n  steady_state_from_s: -1\n",
@@ -516,23 +511,51 @@ def test_file_mistake_is_blamed_on_the_file_despite_set(
 @pytest.mark.parametrize(
     "args",
     [
-        pytest.param(["--set", "run.duration_s=5"], id="set"),
-        pytest.param(["--duration", "5"], id="duration-option"),
+        pytest.param(["--set", "run.duration_s=2"], id="set"),
+        pytest.param(["--duration", "2"], id="duration-option"),
     ],
 )
-def test_short_duration_from_the_command_line_is_blamed_on_set(
+def test_a_short_run_just_runs_without_steady_state_figures(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str]
 ) -> None:
-    """steady_state_from_s comes from the file, but the duration given on the command line
-    is what made it wrong."""
-    path = _write(tmp_path, "loop:\n  period_s: 0.0025\n", "ok.yaml")
+    """A run shorter than run.steady_state_from_s (10 s) is no error: its steady-state figures
+    are null, and the summary and the printed lines say why."""
     run_dir = tmp_path / "run"
-    rc = main(["simulate", "--config", str(path), "--out", str(run_dir), "--no-figures", *args])
-    rest = _error_line(rc, capsys, run_dir, "--set", "run.steady_state_from_s")
-    assert rest == (
-        "(10 s) must be less than run.duration_s (5 s): the steady-state figures start there; "
-        "for a short run lower it too, e.g. --set run.steady_state_from_s=0"
-    )
+    assert main(["simulate", "--out", str(run_dir), "--no-figures", *args]) == 0
+    s = json.loads((run_dir / "summary.json").read_text())
+    note = "the run ended at 2.00 s, before run.steady_state_from_s (10 s)"
+    assert s["steady_state_note"] == note
+    assert s["contour_error_m"]["peak_abs_ss"] is None
+    assert s["speed_mps"]["mean_ss"] is None
+    assert s["contour_error_m"]["initial"] == pytest.approx(-0.25, abs=1e-3)
+    assert f"no steady state: {note}" in capsys.readouterr().out
+
+
+def test_a_run_that_reaches_its_window_has_no_note(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    args = ["--duration", "2", "--set", "run.steady_state_from_s=1"]
+    assert main(["simulate", "--out", str(run_dir), "--no-figures", *args]) == 0
+    s = json.loads((run_dir / "summary.json").read_text())
+    assert s["steady_state_note"] is None
+    assert s["contour_error_m"]["peak_abs_ss"] is not None
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("1e-3", 0.001), ("2.5E-3", 0.0025), ("+1E-2", 0.01), ("25e-4", 0.0025), ("0.0025", 0.0025)],
+)
+def test_floats_are_read_as_people_write_them(tmp_path: Path, text: str, value: float) -> None:
+    """YAML 1.1 reads `1e-3` as a string; a period written so must be the number it says, in a
+    file and in --set alike."""
+    path = _write(tmp_path, f"loop:\n  period_s: {text}\n", "floats.yaml")
+    assert load_config(path).loop.period_s == value
+    assert load_config(None, [f"loop.period_s={text}"]).loop.period_s == value
+
+
+def test_an_option_that_stands_for_a_key_is_named_in_its_error() -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(None, [("--duration", "run.duration_s=-1")])
+    assert (info.value.source, info.value.path) == ("--duration", "run.duration_s")
 
 
 def test_missing_arm_parameter_is_blamed_on_who_chose_no_preset(tmp_path: Path) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import __version__
 from .cliargs import add_config_arguments, add_inject_argument
-from .config import CONTROLLER_KINDS, Config, ConfigError, load_config
+from .config import CONTROLLER_KINDS, Config, ConfigError, Override, load_config
 from .exitcodes import EXIT_BUG, EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from .rundir import RunDirError
 
@@ -65,12 +65,12 @@ def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _zenoh_overrides(args: argparse.Namespace) -> list[str]:
-    extra = []
+def _zenoh_overrides(args: argparse.Namespace) -> list[Override]:
+    extra: list[Override] = []
     if args.zenoh_listen is not None:
-        extra.append(f"zenoh.listen={json.dumps(args.zenoh_listen)}")
+        extra.append(("--zenoh-listen", f"zenoh.listen={json.dumps(args.zenoh_listen)}"))
     if args.zenoh_connect is not None:
-        extra.append(f"zenoh.connect={json.dumps(args.zenoh_connect)}")
+        extra.append(("--zenoh-connect", f"zenoh.connect={json.dumps(args.zenoh_connect)}"))
     return extra
 
 
@@ -183,16 +183,17 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load(args: argparse.Namespace, extra: Sequence[str] = ()) -> Config:
+def _load(args: argparse.Namespace, extra: Sequence[Override] = ()) -> Config:
     return load_config(args.config, [*args.overrides, *extra])
 
 
-def _run_overrides(args: argparse.Namespace) -> list[str]:
-    extra = []
+def _run_overrides(args: argparse.Namespace) -> list[Override]:
+    """The options that stand for a config key, each labelled with the option (for errors)."""
+    extra: list[Override] = []
     if args.controller:
-        extra.append(f"controller.kind={args.controller}")
+        extra.append(("--controller", f"controller.kind={args.controller}"))
     if args.duration is not None:
-        extra.append(f"run.duration_s={args.duration!r}")
+        extra.append(("--duration", f"run.duration_s={args.duration!r}"))
     return extra
 
 
@@ -315,9 +316,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     extra = _run_overrides(args) + _zenoh_overrides(args)
     if args.lockstep:
-        extra.append("loop.clock=lockstep")
+        extra.append(("--lockstep", "loop.clock=lockstep"))
     if args.no_telemetry:
-        extra.append("zenoh.enabled=false")
+        extra.append(("--no-telemetry", "zenoh.enabled=false"))
     cfg = _inject(args, _load(args, extra))
     check_can_config(cfg, cfg.source)
     lockstep = cfg.loop.clock == "lockstep"

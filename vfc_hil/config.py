@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import math
+import re
 import types
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -325,23 +327,30 @@ def _plain(v: Any) -> Any:
 # --- loading ------------------------------------------------------------------------------
 def load_defaults() -> dict[str, Any]:
     text = resources.files(__package__).joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
-    data = yaml.safe_load(text)
+    data = _load_yaml(text)
     assert isinstance(data, dict)
     return data
 
 
-def load_config(path: str | Path | None, overrides: Iterable[str] = ()) -> Config:
-    """Read `path` (None: the defaults alone), apply ``key.path=value`` overrides, validate."""
+Override = str | tuple[str, str]  # "key.path=value", or (the option it came from, that)
+
+
+def load_config(path: str | Path | None, overrides: Iterable[Override] = ()) -> Config:
+    """Read `path` (None: the defaults alone), apply ``key.path=value`` overrides, validate.
+
+    An override given as (label, item) came from another option (`--duration`, say): an error in
+    its key names that option rather than `--set`."""
     data = load_defaults()
     source = "defaults"
     if path is not None:
         source = str(path)
         _merge(data, _read_yaml(Path(path)), source, "")
-    set_paths: list[str] = []
-    for item in overrides:
-        key, value = _parse_override(item)
-        _set_path(data, key, value)
-        set_paths.append(key)
+    set_paths: list[tuple[str, str]] = []
+    for override in overrides:
+        label, item = ("--set", override) if isinstance(override, str) else override
+        key, value = _parse_override(item, label)
+        _set_path(data, key, value, label)
+        set_paths.append((key, label))
     return _build(data, source, set_paths)
 
 
@@ -353,7 +362,7 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(str(path), "", f"cannot read: {exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = _load_yaml(text)
     except Exception as exc:  # not only YAMLError: `2020-13-45` raises ValueError
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -366,52 +375,86 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
+def _unknown(key: str, known: Iterable[str]) -> str:
+    """'unknown key', with the nearest known one when a typo is likely."""
+    close = difflib.get_close_matches(key.rsplit(".", 1)[-1], list(known), n=1)
+    return f"unknown key (did you mean '{close[0]}'?)" if close else "unknown key"
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML as people write numbers and keys: `1e-3` is a float (YAML 1.1 wants `1.0e-3`), and a
+    key given twice in one mapping is an error, not the last one silently winning."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+# Floats with an exponent and no dot (1e-3, 2E5), besides YAML 1.1's own forms.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _load_yaml(text: str) -> Any:
+    return yaml.load(text, Loader=_Loader)  # a SafeLoader underneath
+
+
 def _merge(base: dict[str, Any], over: Mapping[str, Any], source: str, prefix: str) -> None:
     """Lay `over` onto `base` in place; mappings merge key by key, anything else replaces."""
     for key, value in over.items():
         path = f"{prefix}{key}"
         if key not in base and not (prefix == "arm." or path == "arm"):
-            raise ConfigError(source, path, "unknown key")
+            raise ConfigError(source, path, _unknown(key, base))
         if isinstance(value, dict) and isinstance(base.get(key), dict):
             _merge(base[key], value, source, path + ".")
         else:
             base[key] = copy.deepcopy(value)
 
 
-def _parse_override(item: str) -> tuple[str, Any]:
+def _parse_override(item: str, label: str = "--set") -> tuple[str, Any]:
     key, sep, raw = item.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ConfigError("--set", item, "expected key.path=value")
+        raise ConfigError(label, item, "expected key.path=value")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = _load_yaml(raw) if raw.strip() else None
     except Exception:
-        raise ConfigError("--set", key, f"cannot parse value {raw!r}") from None
+        raise ConfigError(label, key, f"cannot parse value {raw!r}") from None
     return key, value
 
 
-def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
+def _set_path(data: dict[str, Any], key: str, value: Any, label: str = "--set") -> None:
     parts = key.split(".")
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         child = node.get(part) if isinstance(node, dict) else None
         if not isinstance(child, dict):
-            raise ConfigError("--set", ".".join(parts[: i + 1]), "unknown section")
+            raise ConfigError(label, ".".join(parts[: i + 1]), "unknown section")
         node = child
     if parts[-1] not in node and parts[0] != "arm":
-        raise ConfigError("--set", key, "unknown key")
+        raise ConfigError(label, key, _unknown(parts[-1], node))
     if isinstance(value, dict) and isinstance(node.get(parts[-1]), dict):
-        _merge(node[parts[-1]], value, "--set", key + ".")
+        _merge(node[parts[-1]], value, label, key + ".")
     else:
         node[parts[-1]] = value
 
 
-def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
+def _build(data: dict[str, Any], source: str, set_paths: list[tuple[str, str]]) -> Config:
     def where(path: str) -> str:
-        hit = any(
-            path == p or path.startswith(p + ".") or p.startswith(path + ".") for p in set_paths
-        )
-        return "--set" if hit else source
+        for p, label in reversed(set_paths):  # the last override of a key is the one in force
+            if path == p or path.startswith(p + ".") or p.startswith(path + "."):
+                return label
+        return source
 
     parsed: dict[str, Any] = {"source": source}
     hints = get_type_hints(Config)
@@ -447,15 +490,6 @@ def _build(data: dict[str, Any], source: str, set_paths: list[str]) -> Config:
             path,
             f"({cfg.loop.max_gap_s:g} s) must be longer than loop.period_s "
             f"({cfg.loop.period_s:g} s)",
-        )
-    if cfg.run.steady_state_from_s >= cfg.run.duration_s:
-        path = "run.steady_state_from_s"
-        raise ConfigError(
-            where(path) if where(path) != source else where("run.duration_s"),
-            path,
-            f"({cfg.run.steady_state_from_s:g} s) must be less than run.duration_s "
-            f"({cfg.run.duration_s:g} s): the steady-state figures start there; for a short run "
-            f"lower it too, e.g. --set run.steady_state_from_s=0",
         )
     return cfg
 
@@ -501,7 +535,7 @@ def _build_arm(section: Any, where: Callable[[str], str]) -> ArmSection:
     known = [f.name for f in dataclasses.fields(ArmParams)]
     for key in section:
         if key not in known:
-            raise ConfigError(where(f"arm.{key}"), f"arm.{key}", "unknown key")
+            raise ConfigError(where(f"arm.{key}"), f"arm.{key}", _unknown(key, known))
     values: dict[str, Any] = {}
     if preset is not None:
         if not isinstance(preset, str) or preset not in PRESETS:
@@ -540,7 +574,7 @@ def _convert(
         names = [f.name for f in dataclasses.fields(tp)]
         for key in value:
             if key not in names:
-                raise ConfigError(where(f"{path}.{key}"), f"{path}.{key}", "unknown key")
+                raise ConfigError(where(f"{path}.{key}"), f"{path}.{key}", _unknown(key, names))
         kwargs = {}
         for f in dataclasses.fields(tp):
             sub = f"{path}.{f.name}"

@@ -190,7 +190,7 @@ def _draw_contour_error(ax: Axes, runs: Sequence[Run], labels: Sequence[str]) ->
         s = run.samples
         (line,) = ax.plot(s["t"], s["e_c"] * M_TO_MM, linewidth=LINE_WIDTH, label=label)
         t_ss = _steady_state_from(run.summary)
-        if t_ss is not None:
+        if t_ss is not None and s["t"].size and t_ss <= s["t"][-1]:  # a window the run reached
             color = line.get_color() if len(runs) > 1 else REFERENCE_COLOR
             ax.axvline(
                 t_ss,
@@ -204,12 +204,21 @@ def _draw_contour_error(ax: Axes, runs: Sequence[Run], labels: Sequence[str]) ->
 
 def _draw_contour_error_ss(ax: Axes, runs: Sequence[Run], labels: Sequence[str]) -> None:
     """The steady-state window alone, where the millimetre peaks of the paper are visible."""
+    drawn = 0
     for run, label in zip(runs, labels, strict=True):
         t_ss = _steady_state_from(run.summary) or 0.0
         s = run.samples
         keep = s["t"] >= t_ss
+        drawn += int(np.count_nonzero(keep))
         ax.plot(s["t"][keep], s["e_c"][keep] * M_TO_MM, linewidth=LINE_WIDTH, label=label)
-    ax.axhline(0.0, color=ZERO_LINE_COLOR, linewidth=REFERENCE_LINE_WIDTH)
+    if not drawn:  # a short run, or one stopped early: say so rather than draw empty axes
+        note = next((r.summary.get("steady_state_note") for r in runs), None)
+        ax.text(0.5, 0.5, f"no steady state\n{note or ''}", ha="center", va="center",
+                transform=ax.transAxes)  # fmt: skip
+        ax.set_xticks([])
+        ax.set_yticks([])
+    else:
+        ax.axhline(0.0, color=ZERO_LINE_COLOR, linewidth=REFERENCE_LINE_WIDTH)
     _style(ax, "time t [s]", "$e_C$, steady state [mm]")
 
 

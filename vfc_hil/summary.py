@@ -50,6 +50,13 @@ def summarize(
     e_ss = e[ss]
     speed_ss = samples["speed"][ss]
     peak_tau = [_stat(samples[name], lambda a: np.max(np.abs(a))) for name in ("tau1", "tau2")]
+    note = None
+    if not e_ss.size:  # a short run, or one stopped early: the figures are absent, not zero
+        ended = float(t[-1] + period_s) if t.size else 0.0
+        note = (
+            f"the run ended at {ended:.2f} s, before run.steady_state_from_s "
+            f"({steady_state_from_s:g} s)"
+        )
     return {
         "schema": SCHEMA,
         "command": command,
@@ -59,6 +66,7 @@ def summarize(
         "duration_s": float(t[-1] + period_s) if t.size else 0.0,
         "cycles": int(t.size),
         "steady_state_from_s": steady_state_from_s,
+        "steady_state_note": note,  # why the *_ss figures are null, when they are
         "contour_error_m": {
             "initial": _stat(e, lambda a: a[0]),
             "peak_abs_ss": _stat(e_ss, lambda a: np.max(np.abs(a))),
@@ -103,15 +111,27 @@ def describe(summary: dict[str, Any], run_dir: Path) -> str:
     settle = summary["settling_time_s"]
     taus = summary["torque_nm"]["peak_abs"]
     band = summary["settle_band_m"]
+    note = summary.get("steady_state_note")
+    if note is None:
+        steady = (
+            f"from {summary['steady_state_from_s']:g} s peak |e_C| {_mm(e['peak_abs_ss'])}, "
+            f"rms {_mm(e['rms_ss'])}"
+        )
+        speed = (
+            f"  tip speed      mean {_speed(s['mean_ss'])} m/s, min {_speed(s['min_ss'])}, "
+            f"max {_speed(s['max_ss'])}"
+        )
+    else:
+        steady = f"no steady state: {note}"
+        speed = "  tip speed      no steady state"
     lines = [
         f"{summary['command']} {summary['controller']} ({summary['mode']}): "
-        f"{summary['cycles']} cycles, {summary['duration_s']:.2f} s, {summary['outcome']}",
-        f"  contour error  e_C(0) {_mm(e['initial'])}; from {summary['steady_state_from_s']:g} s "
-        f"peak |e_C| {_mm(e['peak_abs_ss'])}, rms {_mm(e['rms_ss'])}",
+        f"{summary['cycles']} cycle{'' if summary['cycles'] == 1 else 's'}, "
+        f"{summary['duration_s']:.2f} s, {summary['outcome']}",
+        f"  contour error  e_C(0) {_mm(e['initial'])}; {steady}",
         "  settling       "
         + (f"|e_C| < {_mm(band)} after {settle:.2f} s" if settle is not None else "never settled"),
-        f"  tip speed      mean {_speed(s['mean_ss'])} m/s, min {_speed(s['min_ss'])}, "
-        f"max {_speed(s['max_ss'])}",
+        speed,
         "  peak torque    " + ", ".join("n/a" if t is None else f"{t:.1f} N m" for t in taus),
         f"  run directory  {run_dir}",
     ]
