@@ -715,5 +715,7 @@ def test_set_of_a_mapping_merges_into_the_section() -> None:
     cfg = load_config(None, ["field={radius_m: 0.15, speed_mps: 0.05}"])
     assert (cfg.field.radius_m, cfg.field.speed_mps) == (0.15, 0.05)
     assert cfg.field.center_m == (0.318, 0.318)
-    with pytest.raises(ConfigError, match=r"^--set: field.radius: unknown key$"):
+    with pytest.raises(
+        ConfigError, match=r"^--set: field.radius: unknown key \(did you mean 'radius_m'\?\)$"
+    ):
         load_config(None, ["field={radius: 0.15}"])
