@@ -569,7 +569,7 @@ def test_a_process_stopped_and_continued_stops_its_run(tmp_path: Path) -> None:
     can_log = tmp_path / "run.log"
     argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
             "--out", str(out), "--no-figures", "--no-telemetry", "--duration", "10",
-            "--set", "run.steady_state_from_s=0", "--can-log", str(can_log),
+            "--set", "run.steady_state_from_s=0", "--can-log", str(can_log), *CALM,
             "--set", f"bus.channel=vfc-test-{uuid.uuid4().hex[:8]}"]  # fmt: skip
     proc = subprocess.Popen(argv, cwd=REPO, stderr=subprocess.PIPE, text=True)
     try:
