@@ -390,27 +390,46 @@ def test_error_frames_that_keep_coming_stop_the_run(
 
 
 # --- time: stalls, floods, a constant lag ---------------------------------------------------
+@pytest.mark.parametrize("where", ["in the cycle", "in the wait for the deadline"])
 def test_a_stall_longer_than_max_gap_is_a_safe_stop(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-    arms: list[firmware_sim.node.SimulatedArm],
+    arms: list[firmware_sim.node.SimulatedArm], where: str,
 ) -> None:  # fmt: skip
     """Real time: the loop's thread is held 60 ms once (what a stalled process or machine does
-    to it): more than loop.max_gap_s (30 ms) without a used sample stops the run."""
+    to it), after a SYNC or while it waits for the next deadline (where a SIGSTOP mostly lands:
+    the loop sleeps most of a period): more than loop.max_gap_s (30 ms) without a used sample
+    stops the run, and no torque is computed over the gap."""
+    import vfc_hil.loop
+
     stall_s = 0.06
-    held: list[can.Message] = []
+    held: list[str] = []
 
     def after(bus: FaultyBus, msg: can.Message) -> None:
         if is_sync(msg) and bus.syncs == AT and not held:
-            held.append(msg)
+            held.append(where)
             time.sleep(stall_s)
 
-    install(monkeypatch, after=after)
+    wait_until = vfc_hil.loop.CyclicLoop._wait_until
+
+    def stalled_wait(self: vfc_hil.loop.CyclicLoop, deadline: float) -> None:
+        wait_until(self, deadline)
+        if self.timing.lateness.count >= AT and not held:
+            held.append(where)
+            time.sleep(stall_s)  # after the deadline: the SYNC leaves 60 ms late
+
+    if where == "in the cycle":
+        install(monkeypatch, after=after)
+    else:
+        monkeypatch.setattr(vfc_hil.loop.CyclicLoop, "_wait_until", stalled_wait)
     run = Run(tmp_path)
     assert run(*CALM, lockstep=False) == EXIT_FAULT
     s = run.summary()
-    assert s["stop_reason"].startswith("no sample used for ")
+    assert held == [where]
+    assert s["stop_reason"].startswith("no sample used for "), s["stop_reason"]
     assert "loop.max_gap_s 30 ms" in s["stop_reason"]
     assert_stop_rpdos(rpdos_in(run.frames(), NODES), s["stop_cycle"], len(NODES))
+    samples = read_samples(run.out / "samples.csv")
+    assert np.max(np.diff(samples["t"])) < 0.03  # no sample spans the stall
     assert_drives_stopped(arms, None)
     capsys.readouterr()
 

@@ -517,10 +517,13 @@ class CyclicLoop:
         if tel is not None and tel.stop_requested.is_set():
             raise LoopStop(f"remote stop ({tel.stop_reason or 'vfc-hil stop'})")
 
-    def _check_gap(self, st: CycleState) -> None:
-        """Too long without a used sample, whatever caused it (a stall, a flood, skips)."""
+    def _check_gap(self, st: CycleState, gap_s: float | None = None) -> None:
+        """Too long without a used sample, whatever caused it (a stall, a flood, skips): as a
+        cycle begins, and (`gap_s`) for the interval a sample would span, since a stall in the
+        wait for the deadline comes after the first check."""
         s = self.s
-        gap_s = st.gap * s.period_s if s.lockstep else self.clock() - st.last_sample_at
+        if gap_s is None:
+            gap_s = st.gap * s.period_s if s.lockstep else self.clock() - st.last_sample_at
         if gap_s > s.max_gap_s:
             raise LoopStop(
                 f"no sample used for {gap_s * 1e3:.0f} ms (loop.max_gap_s "
@@ -600,6 +603,8 @@ class CyclicLoop:
             st.gap if s.lockstep or st.last_sample_sync is None
             else (t_sync - st.last_sample_sync) / s.period_s
         )  # fmt: skip
+        if not s.lockstep:
+            self._check_gap(st, periods * s.period_s)
         if self.plausibility is not None:
             implausible = self.plausibility.check((counts[0], counts[1]), periods * s.period_s)
             if implausible is not None:
