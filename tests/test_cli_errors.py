@@ -85,3 +85,25 @@ def test_firmware_sim_has_a_version(capsys: pytest.CaptureFixture[str]) -> None:
         firmware_sim(["--version"])
     assert exit_info.value.code == 0
     assert capsys.readouterr().out.strip() == f"firmware-sim {__version__}"
+
+
+@pytest.mark.parametrize(
+    ("command", "codes"),
+    [
+        ("run", "70 a bug"),
+        ("simulate", "70 a bug"),
+        ("report", "2 usage"),
+        ("monitor", "1 no service answered"),
+        ("record", "1 no service answered"),
+        ("stop", "1 no service answered"),
+    ],
+)
+def test_every_subcommand_lists_its_exit_codes(
+    capsys: pytest.CaptureFixture[str], command: str, codes: str
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main([command, "--help"])
+    assert exit_info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())  # argparse wraps the epilog
+    assert "Exit codes: 0 " in text
+    assert codes in text

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import functools
 import json
 import os
 import signal
@@ -35,6 +36,14 @@ OUTCOME_EXIT = {
     "error": EXIT_BUG,
 }
 PROGRESS_SECONDS = 10.0  # simulated seconds between progress lines on a terminal
+EXIT_CODES_HELP = (
+    "Exit codes: 0 completed, 2 usage or configuration error, 3 safe stop on a fault (drives, "
+    "bus, disk, remote stop), 70 a bug (traceback printed after the safe stop), 130 interrupted."
+)
+SUBSCRIBER_EXIT_CODES_HELP = (
+    "Exit codes: 0 done, 1 no service answered (no telemetry arrived, nobody to stop), 2 usage "
+    "or configuration error, 130 interrupted."
+)
 
 
 class UsageError(Exception):
@@ -79,14 +88,13 @@ def _parser() -> argparse.ArgumentParser:
         prog="vfc-hil",
         description="Velocity field control of robot arms (Moreno & Kelly 2002): simulation, "
         "hardware-in-the-loop runs over CAN, figures.",
-        epilog="Exit codes: 0 completed, 2 usage or configuration error, 3 safe stop on a "
-        "fault (drives, bus, disk, remote stop), 70 a bug (traceback printed after the safe "
-        "stop), 130 interrupted.",
+        epilog=EXIT_CODES_HELP,
     )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    add_parser = functools.partial(sub.add_parser, epilog=EXIT_CODES_HELP)
 
-    sim = sub.add_parser(
+    sim = add_parser(
         "simulate",
         help="controller and simulated arm in one deterministic loop, no bus",
         description="Run the controller against the simulated arm in one deterministic closed "
@@ -108,7 +116,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
-    run = sub.add_parser(
+    run = add_parser(
         "run",
         help="the service: drive the arm's CiA 402 drives over CAN",
         description="Drive two CANopen CiA 402 drives in cyclic synchronous torque mode over "
@@ -120,14 +128,21 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--controller", choices=CONTROLLER_KINDS, help="override controller.kind from the config"
     )
-    run.add_argument("--duration", type=float, metavar="S", help="override run.duration_s")
+    run.add_argument(
+        "--duration", type=float, metavar="S", help="override run.duration_s (seconds)"
+    )
     run.add_argument(
         "--lockstep",
         action="store_true",
         help="lockstep clock: the next SYNC as soon as a cycle is done, the simulated arm "
         "advancing exactly one period per SYNC (deterministic, faster than real time)",
     )
-    run.add_argument("--out", type=Path, metavar="DIR", help="run directory to write")
+    run.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="run directory to write (default: a new one under run.out_dir)",
+    )
     run.add_argument(
         "--can-log",
         type=Path,
@@ -153,8 +168,13 @@ def _parser() -> argparse.ArgumentParser:
          "Put on vfc/<arm>/cmd/stop: the service quick-stops and disables its drives within two "
          "periods and reports the reason 'remote stop'."),
     ):  # fmt: skip
-        sp = sub.add_parser(name, help=help_, description=desc)
-        _add_config_args(sp)
+        sp = sub.add_parser(name, help=help_, description=desc, epilog=SUBSCRIBER_EXIT_CODES_HELP)
+        # A subscriber reads only the arm's name and the zenoh section of the configuration.
+        add_config_arguments(
+            sp,
+            default="the defaults alone: the arm cicese, tcp/127.0.0.1:7447",
+            set_example="--set arm.name=bench --set zenoh.key_prefix=lab",
+        )
         _add_zenoh_args(sp)
         if name == "record":
             sp.add_argument("--out", type=Path, metavar="DIR", required=True, help="run directory")
@@ -166,14 +186,20 @@ def _parser() -> argparse.ArgumentParser:
                 help="how long to wait for a running service (default 5 s)",
             )  # fmt: skip
 
-    rep = sub.add_parser(
+    rep = add_parser(
         "report",
         help="plot one run, or overlay several on shared axes",
         description="Write the figures of a run directory into it (contour error, tip path, "
         "tip speed, joint torques). With several run directories, overlay them on shared axes "
         "in --out.",
     )
-    rep.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    rep.add_argument(
+        "runs",
+        nargs="+",
+        type=Path,
+        metavar="RUN_DIR",
+        help="a run directory of `run`, `simulate` or `record` (samples.csv, summary.json)",
+    )
     rep.add_argument(
         "--out",
         type=Path,

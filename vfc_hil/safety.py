@@ -96,7 +96,8 @@ class SafetyMonitor:
             )
         for axis, (pos, (low, high)) in enumerate(zip(step.x, lim.workspace_m, strict=True), 1):
             if not low <= pos <= high:
-                return f"tip x{axis} = {pos:.3f} m outside the workspace [{low:g}, {high:g}] m"
+                shown = round(pos, 3) + 0.0  # no "-0.000"
+                return f"tip x{axis} = {shown:.3f} m outside the workspace [{low:g}, {high:g}] m"
         if step.saturated:
             self.saturated_cycles += 1
             if self.saturated_cycles > lim.max_saturated_cycles:

@@ -18,6 +18,7 @@ from typing import Any, TextIO
 import numpy as np
 import zenoh
 
+from ..exitcodes import EXIT_NOTHING, EXIT_OK, EXIT_USAGE
 from ..samplelog import COLUMNS
 from ..samplelog import FILENAME as SAMPLES_FILE
 from .schema import (
@@ -40,10 +41,6 @@ RECORDING_FILE = "recording.json"
 RECORDING_SCHEMA = "vfc-hil/recording/1"
 EXTRA_FILE = "telemetry.csv"  # what samples.csv has no column for
 EXTRA_COLUMNS: tuple[str, ...] = ("t", "cycle", "lateness", "statusword1", "statusword2")
-
-EXIT_OK = 0
-EXIT_NOTHING = 1
-EXIT_USAGE = 2
 
 
 def _err(message: str) -> None:
