@@ -107,3 +107,26 @@ def test_every_subcommand_lists_its_exit_codes(
     text = " ".join(capsys.readouterr().out.split())  # argparse wraps the epilog
     assert "Exit codes: 0 " in text
     assert codes in text
+
+
+def test_a_kernel_without_socketcan_is_pointed_to_uml(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """What python-can raises for `socketcan` where the kernel has no CAN (this machine, CI)."""
+    import can
+
+    def no_can(**kwargs: object) -> can.BusABC:
+        raise OSError(97, "Address family not supported by protocol")
+
+    monkeypatch.setattr(can, "Bus", no_can)
+    argv = ["run", "-c", ARM, *QUICK, "--out", str(tmp_path / "run"),
+            "--set", "simulator.embedded=false", "--set", "bus.interface=socketcan",
+            "--set", "bus.channel=vcan0"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err == (
+        "vfc-hil: error: cannot open CAN bus (interface=socketcan, channel=vcan0): [Errno 97] "
+        "Address family not supported by protocol; this kernel has no SocketCAN: run the command "
+        "inside tools/uml-vcan (README, 'Virtual SocketCAN'), or use bus.interface: virtual"
+    )
+    assert not (tmp_path / "run").exists()

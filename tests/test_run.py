@@ -135,6 +135,9 @@ def test_no_drive_on_the_bus_is_a_safe_stop(
     assert s["cycles"] == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("vfc-hil: stopped: drive 1 sent no boot-up")
+    # Said at once, not after the timeout: what the service is waiting for, and where.
+    assert err[0].startswith("vfc-hil: waiting up to 0.2 s for drive 1's boot-up (0x701) on "
+                             "the bus (interface=virtual, channel=vfc-test-")  # fmt: skip
 
 
 def test_embedded_simulator_needs_a_virtual_bus(

@@ -44,10 +44,15 @@ class DriveMaster:
     """The service's CANopen side of start-up and shut-down, for the drives of one arm."""
 
     def __init__(
-        self, cfg: Config, bus: can.BusABC, interrupted: Callable[[], None] = lambda: None
+        self,
+        cfg: Config,
+        bus: can.BusABC,
+        interrupted: Callable[[], None] = lambda: None,
+        waiting: Callable[[str], None] = lambda message: None,
     ) -> None:
         self.cfg = cfg
         self._interrupted = interrupted
+        self._waiting = waiting  # told, once a wait outlasts its first poll, what it waits for
         self.network = canopen.Network(bus)
         self.nodes: dict[int, canopen.RemoteNode] = {}
         self.touched: set[int] = set()  # drives start-up sent anything to: disabled on failure
@@ -82,7 +87,7 @@ class DriveMaster:
             booted.clear()
             self.touched.add(node_id)
             self._nmt(node_id, p.NmtCommand.RESET_COMMUNICATION)
-            if not self._wait_boot(booted):
+            if not self._wait_boot(booted, node_id):
                 raise DriveError(
                     f"drive {node_id} sent no boot-up within {self.cfg.drives.boot_timeout_s:g} s "
                     "of an NMT reset communication (is it powered and on this bus?)"
@@ -155,11 +160,22 @@ class DriveMaster:
             self._interrupted()
             time.sleep(STATE_POLL_S)
 
-    def _wait_boot(self, booted: threading.Event) -> bool:
-        """Wait up to drives.boot_timeout_s for the boot-up, looking for a noted signal."""
-        deadline = time.monotonic() + self.cfg.drives.boot_timeout_s
+    def _wait_boot(self, booted: threading.Event, node_id: int) -> bool:
+        """Wait up to drives.boot_timeout_s for the boot-up, looking for a noted signal; say what
+        it waits for when the drive did not answer at once (a silent bus is no silent wait)."""
+        timeout = self.cfg.drives.boot_timeout_s
+        deadline = time.monotonic() + timeout
+        told = False
         while not booted.wait(min(BOOT_POLL_S, max(0.0, deadline - time.monotonic()))):
             self._interrupted()
+            if not told:
+                told = True
+                bus = ", ".join(f"{k}={v}" for k, v in self.cfg.bus.items())
+                self._waiting(
+                    f"waiting up to {timeout:g} s for drive {node_id}'s boot-up "
+                    f"(0x{p.HEARTBEAT_BASE + node_id:03X}) on the bus ({bus}) after an NMT "
+                    "reset communication"
+                )
             if time.monotonic() >= deadline:
                 return False
         return True

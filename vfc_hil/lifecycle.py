@@ -13,6 +13,7 @@ and every way out of any of them ends in a defined state.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -60,7 +61,7 @@ class DriveLifecycle:
         self.status = status
         self.telemetry = telemetry
         self.arm = arm  # the embedded simulated arm, started with the communication
-        self.master = DriveMaster(cfg, bus, interrupted=signals.check)
+        self.master = DriveMaster(cfg, bus, interrupted=signals.check, waiting=_tell)
         self.loop: CyclicLoop | None = None
 
     def configure(self) -> None:
@@ -146,6 +147,10 @@ class DriveLifecycle:
             signals=self.signals, plausibility=plausibility_from_config(cfg, counts),
             slew=TorqueSlew(cfg.limits.torque_step_nm),
         )  # fmt: skip
+
+
+def _tell(message: str) -> None:
+    print(f"vfc-hil: {message}", file=sys.stderr, flush=True)
 
 
 def _startup_result(exc: BaseException) -> LoopResult:

@@ -106,7 +106,13 @@ def open_bus(cfg: Config) -> can.BusABC:
         return can.Bus(**cfg.bus)
     except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
         desc = ", ".join(f"{k}={v}" for k, v in cfg.bus.items())
-        raise BusError(f"cannot open CAN bus ({desc}): {exc}") from None
+        hint = ""
+        if "Address family not supported" in str(exc):  # EAFNOSUPPORT: no CAN in this kernel
+            hint = (
+                "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (README, "
+                "'Virtual SocketCAN'), or use bus.interface: virtual"
+            )
+        raise BusError(f"cannot open CAN bus ({desc}): {exc}{hint}") from None
 
 
 @contextlib.contextmanager
