@@ -162,6 +162,7 @@ class LoopConfig:
     clock: Clock
     feedback_timeout_s: float = field(metadata=checks(_positive))
     lockstep_timeout_s: float = field(metadata=checks(_positive))
+    stop_wait_s: float = field(metadata=checks(_positive))
     max_missed_cycles: int = field(metadata=checks(_non_negative))
     max_malformed_cycles: int = field(metadata=checks(_non_negative))
     spin_s: float = field(metadata=checks(_non_negative))

@@ -34,6 +34,9 @@ loop:
                              # as the arm answers, the simulated arm advancing exactly T a SYNC
   feedback_timeout_s: 0.002  # realtime: both TPDOs must arrive this long after SYNC
   lockstep_timeout_s: 1.0    # lockstep: the same bound, generous (a stalled process, not a late frame)
+  stop_wait_s: 0.2           # lockstep: the stop waits at most this long for each SYNC's answers
+                             # (two processes in user-mode Linux answer in about 1 ms, but stall);
+                             # real time: the feedback deadline
   max_missed_cycles: 4       # consecutive cycles without a usable sample (a TPDO late, missing
                              # or answering another SYNC; a sample refused as implausible) that
                              # are tolerated (counted; the drives hold their last torque); one

@@ -137,9 +137,13 @@ class DriveLifecycle:
             stall_s=lp.stall_timeout_s,
             max_error_frame_cycles=lp.max_error_frame_cycles,
             torque_actual_tolerance_permille=cfg.drives.torque_actual_tolerance_permille,
-            # The stop's waits are real time's, in lockstep too: a drive that does not answer
-            # the stop is not waited for as long as a lockstep cycle may wait.
-            shutdown_wait_s=max(lp.period_s, lp.feedback_timeout_s),
+            # A drive that does not answer the stop is not waited for as long as a lockstep
+            # cycle may wait (a signal's stop ends within a second).
+            shutdown_wait_s=(
+                min(lp.lockstep_timeout_s, lp.stop_wait_s)
+                if self.lockstep
+                else max(lp.period_s, lp.feedback_timeout_s)
+            ),
         )
         return CyclicLoop(
             self.bus, settings, controller, field, infos, self.log, status=self.status,
