@@ -49,6 +49,7 @@ TMPFS_SIZE = "48k"
 LOG_CHUNK_ROWS = 400  # run.log_chunk_rows of the defaults
 SIGNAL_EXIT_S = 1.0  # SIGINT and SIGTERM end the process within this, whatever the bus does
 PROCESS_TIMEOUT_S = 60.0
+BLOCK_ONCE_S = 10.0  # a send blocked once: far longer than the watchdog's bound
 # Real-time tests here are about one fault each: a SYNC send slowed by a busy machine (the CAN
 # log's thread shares this process) must not stop them first, five in a row, as it may.
 CALM = ("--set", "loop.sync_send_tolerance_s=0.002")
@@ -536,16 +537,13 @@ def test_a_send_that_blocks_is_interrupted_and_the_run_stops(tmp_path: Path) -> 
     ends with exit 3, its run directory written, the reason in one line."""
     proc = faulty_service(tmp_path)
     lines = wait_blocked(proc)
-    blocked = time.monotonic()
     code, err = finish(proc, lines)
-    elapsed = time.monotonic() - blocked
     assert code == EXIT_FAULT, err
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert s["stop_reason"].startswith("the loop made no progress for ")
+    assert s["stop_reason"].startswith("the service made no progress for ")
     assert s["stop_cycle"] == AT
     assert any(w.startswith("stop: ") and "blocked" in w for w in s["warnings"])
     assert "NMT stop not sent: the CAN bus blocked" in s["warnings"]
-    assert elapsed < PROCESS_TIMEOUT_S
 
 
 @pytest.mark.parametrize(
@@ -614,3 +612,86 @@ def test_a_process_stopped_and_continued_stops_its_run(tmp_path: Path) -> None:
                                         "drive 2: EMCY 0x8240"))  # fmt: skip
     assert {d["state"] for d in s["drives"].values()} <= {st.value for st in STOPPED}
     assert_stop_rpdos(rpdos_in(can.LogReader(can_log), NODES), s["stop_cycle"], len(NODES))
+
+
+def test_a_send_blocked_once_is_interrupted_and_the_stop_reaches_the_wire(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """The SYNC of cycle 100 blocks (this process's own watchdog must break it), then the bus
+    carries frames again: the stop that follows goes out whole, after the blocked SYNC."""
+    blocked: list[int] = []
+
+    def before(bus: FaultyBus, msg: can.Message) -> None:
+        if is_sync(msg) and bus.syncs == AT and not blocked:
+            blocked.append(bus.syncs)
+            threading.Event().wait(BLOCK_ONCE_S)  # a signal raised in it ends the wait
+
+    install(monkeypatch, before=before)
+    run = Run(tmp_path)
+    started = time.monotonic()
+    assert run("--set", "loop.stall_timeout_s=0.1") == EXIT_FAULT
+    assert time.monotonic() - started < BLOCK_ONCE_S  # the watchdog, not the wait, ended it
+    s = run.summary()
+    assert s["stop_reason"].startswith("the service made no progress for ")
+    assert s["stop_cycle"] == AT
+    assert blocked == [AT]
+    assert_stop_rpdos(rpdos_in(run.frames(), NODES), AT, len(NODES))
+    assert_drives_stopped(arms, None)
+    nmt_stopped(arms)
+    capsys.readouterr()
+
+
+def test_a_failure_around_the_loop_after_enable_still_stops_the_drives(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """The drives are OPERATION ENABLED and the real-time settings around the loop raise (a
+    bug): no cycle ran, yet the stop's frames go out, and the bug's traceback follows."""
+    import contextlib
+
+    import vfc_hil.lifecycle
+
+    @contextlib.contextmanager
+    def broken(*args: object) -> Iterator[None]:
+        raise RuntimeError("realtime settings broke")
+        yield
+
+    monkeypatch.setattr(vfc_hil.lifecycle, "realtime_settings", broken)
+    run = Run(tmp_path)
+    assert run() == EXIT_BUG
+    err = capsys.readouterr().err
+    assert "RuntimeError: realtime settings broke" in err
+    assert run.summary()["outcome"] == "error"
+    rpdos = rpdos_in(run.frames(), NODES)
+    assert rpdos, "no stop on the wire"
+    assert_stop_rpdos(rpdos, 0, len(NODES))  # no torque at all, quick stop then disable
+    assert_drives_stopped(arms, None)
+    nmt_stopped(arms)
+
+
+def test_a_start_up_send_that_blocks_disables_the_drives(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    arms: list[firmware_sim.node.SimulatedArm],
+) -> None:  # fmt: skip
+    """An SDO request to drive 2 blocks once during start-up: the watchdog breaks it, and the
+    drives start-up touched are disabled and NMT stopped (the bus carries frames again)."""
+    blocked: list[int] = []
+
+    def before(bus: FaultyBus, msg: can.Message) -> None:
+        if msg.arbitration_id == p.SDO_RX_BASE + 2 and not blocked:
+            blocked.append(msg.arbitration_id)
+            threading.Event().wait(BLOCK_ONCE_S)
+
+    install(monkeypatch, before=before)
+    run = Run(tmp_path)
+    fast = ("--set", "loop.stall_timeout_s=0.1", "--set", "drives.sdo_timeout_s=0.1")
+    assert run(*fast) == EXIT_FAULT
+    s = run.summary()
+    assert s["stop_reason"].startswith("the service made no progress for ")
+    assert blocked
+    (arm,) = arms
+    assert {d.state for d in arm.drives.values()} == {p.State.SWITCH_ON_DISABLED}
+    nmt_stopped(arms)
+    assert not [r for r in rpdos_in(run.frames(), NODES) if r[3] != 0]  # never any torque
+    capsys.readouterr()

@@ -22,12 +22,12 @@ import can
 from .build import build_controller, build_field
 from .config import Config
 from .controllers import ControlStep
-from .drive_master import DriveError, DriveInfo, DriveMaster
-from .loop import CyclicLoop, LoopResult, LoopSettings, Timing
+from .drive_master import DriveInfo, DriveMaster
+from .loop import CyclicLoop, LoopResult, LoopSettings, Timing, describe_ending
 from .realtime import realtime_settings
 from .safety import SafetyLimits, SafetyMonitor, TorqueSlew, plausibility_from_config
 from .samplelog import SampleLog
-from .signals import NotedSignal, Stalled, Terminated
+from .signals import NotedSignal, Stalled
 
 MS_PER_S = 1e3
 SHUTDOWN_CYCLES = 5  # cycles allowed for each step of the stop (quick stop, disable voltage)
@@ -159,15 +159,5 @@ def _tell(message: str) -> None:
 
 def _startup_result(exc: BaseException) -> LoopResult:
     """What ended start-up, as the loop would describe it."""
-    error = None
-    if isinstance(exc, DriveError | Stalled):
-        outcome, reason = "stopped", str(exc)
-    elif isinstance(exc, KeyboardInterrupt):
-        outcome = "interrupted"
-        reason = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-    elif isinstance(exc, can.CanError | OSError):
-        outcome, reason = "stopped", f"CAN bus: {exc}"
-    else:
-        outcome, error = "error", exc
-        reason = f"internal error during start-up: {type(exc).__name__}: {exc}"
+    outcome, reason, error = describe_ending(exc)
     return LoopResult(outcome, reason, 0, Timing(), {}, error=error)

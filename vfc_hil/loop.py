@@ -41,7 +41,7 @@ from typing import Any, Protocol
 import can
 
 from .controllers import Controller, ControlStep
-from .drive_master import DriveInfo
+from .drive_master import DriveError, DriveInfo
 from .fields import VelocityField
 from .frames import frame
 from .histogram import DurationHistogram
@@ -429,19 +429,7 @@ class CyclicLoop:
         self, ended: BaseException | None, st: CycleState, t0: float, stopped_at: float
     ) -> LoopResult:
         """What ended the cycles, described once the drives are stopped."""
-        error = None
-        if ended is None:
-            outcome, reason = "completed", None
-        elif isinstance(ended, (LoopStop, Stalled)):
-            outcome, reason = "stopped", str(ended)
-        elif isinstance(ended, ArithmeticError):  # a singular Jacobian, the field's centre
-            outcome, reason = "stopped", f"{ended} at cycle {max(st.cycle, 0)}"
-        elif isinstance(ended, KeyboardInterrupt):
-            outcome = "interrupted"
-            reason = "terminated (SIGTERM)" if isinstance(ended, Terminated) else "interrupted"
-        else:
-            outcome, error = "error", ended
-            reason = f"internal error: {type(ended).__name__}: {ended}"
+        outcome, reason, error = describe_ending(ended, max(st.cycle, 0))
         frames = self.frames
         if self.slew is not None:
             frames.torque_steps_limited = self.slew.limited
@@ -769,6 +757,26 @@ class CyclicLoop:
                 if states <= {p.State.SWITCH_ON_DISABLED, p.State.FAULT}:
                     break
                 self._stop_rpdos(controlword)
+
+
+def describe_ending(
+    ended: BaseException | None, cycle: int | None = None
+) -> tuple[str, str | None, BaseException | None]:
+    """(outcome, one-line reason, the bug to show) for whatever ended a run: the cycles
+    (`cycle`, the one in which it happened) or start-up (None). One table for both."""
+    if ended is None:
+        return "completed", None, None
+    if isinstance(ended, LoopStop | Stalled | DriveError):
+        return "stopped", str(ended), None
+    if isinstance(ended, ArithmeticError) and cycle is not None:  # a singular J, the centre
+        return "stopped", f"{ended} at cycle {cycle}", None
+    if isinstance(ended, KeyboardInterrupt):
+        reason = "terminated (SIGTERM)" if isinstance(ended, Terminated) else "interrupted"
+        return "interrupted", reason, None
+    if isinstance(ended, can.CanError | OSError) and cycle is None:  # the loop wraps its own
+        return "stopped", f"CAN bus: {ended}", None
+    during = "" if cycle is not None else " during start-up"
+    return "error", f"internal error{during}: {type(ended).__name__}: {ended}", ended
 
 
 def _state(statusword: int) -> p.State | None:

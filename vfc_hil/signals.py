@@ -113,7 +113,7 @@ class NotedSignal:
         if not stalled:
             return False
         self.pending = Stalled(
-            f"the loop made no progress for {gap_s * 1e3:.0f} ms (bound "
+            f"the service made no progress for {gap_s * 1e3:.0f} ms (bound "
             f"{(self.stall_s or 0.0) * 1e3:.0f} ms): a call blocked, the CAN bus's?"
         )
         self.noted_at = time.monotonic()
