@@ -64,6 +64,7 @@ from vfc_hil.config.injection import FaultKind
 from vfc_hil.drives.gearing import joint_torque
 from vfc_hil.drives.mit import codec as p
 from vfc_hil.drives.mit.actuator import actuator_angle
+from vfc_hil.drives.mit.settings import settings_of as mit_settings
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +111,7 @@ class SimulatedMitArm(ArmEndpoint):
 
     def __init__(self, cfg: Config, bus: can.BusABC, clock: Clock, *, inline: bool = False) -> None:
         super().__init__(cfg, bus, clock, {"frames": 0}, inline=inline)
-        m = cfg.mit
+        m = mit_settings(cfg)
         self._gear = m.gear_ratio
         self._direction = m.direction
         self.can_timeout_s = self._with_service_pauses(m.can_timeout_s)

@@ -95,6 +95,7 @@ from vfc_hil.drives.cia402.pdo import (
     OD_VELOCITY_ACTUAL,
     RPDO_OBJECTS,
 )
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.drives.frames import frame
 from vfc_hil.drives.inproc import INTERFACE, InProcessBus
 from vfc_hil.plant.rigid_body import (
@@ -431,7 +432,7 @@ class SimulatedArm:
     def _new_drive(self, joint: int) -> SimDrive:
         """A drive as it powers up, with its over-torque limit."""
         return SimDrive(
-            self._cfg.cia402.rated_torque_nm[joint],
+            cia402_settings(self._cfg).rated_torque_nm[joint],
             fault_torque_permille=self._cfg.simulator.fault_torque_permille[joint],
         )
 
@@ -452,7 +453,7 @@ class SimulatedArm:
         the time stamp's clock (what NMT reset communication restores)."""
         od = end.node.object_dictionary[OD_PRODUCER_HEARTBEAT_TIME]
         assert isinstance(od, ODVariable)
-        raw = od.encode_raw(self._cfg.cia402.heartbeat_period_ms)
+        raw = od.encode_raw(cia402_settings(self._cfg).heartbeat_period_ms)
         end.node.data_store.setdefault(OD_PRODUCER_HEARTBEAT_TIME, {})[0] = raw
         end.pdos = self._new_pdos(end.node, end.node_id)
         end.sync_window_us = self._power_on_window_us

@@ -71,6 +71,7 @@ from vfc_hil.config.injection import FaultKind
 from vfc_hil.drives.gearing import joint_torque
 from vfc_hil.drives.odrive import codec as p
 from vfc_hil.drives.odrive.axis import reported_turns
+from vfc_hil.drives.odrive.settings import settings_of as odrive_settings
 
 log = logging.getLogger(__name__)
 
@@ -120,7 +121,7 @@ class SimulatedOdriveArm(ArmEndpoint):
 
     def __init__(self, cfg: Config, bus: can.BusABC, clock: Clock, *, inline: bool = False) -> None:
         super().__init__(cfg, bus, clock, {"malformed": 0}, inline=inline)
-        o = cfg.odrive
+        o = odrive_settings(cfg)
         self._gear = o.gear_ratio
         self._direction = o.direction
         self._heartbeat_s = o.heartbeat_period_ms / MS_PER_S

@@ -26,7 +26,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "vfc_hil.exitcodes",
         "vfc_hil.errors",
         "vfc_hil.loopback",
-        "vfc_hil.drives.registry",
+        "vfc_hil.registry",
     ),
     # pure: maths, and the protocols' values to bytes (no bus, no clock)
     (
@@ -169,18 +169,48 @@ def test_the_checks_see_a_lazy_import_up_and_a_circle() -> None:
     assert circles(loop) == ["vfc_hil.runtime.a -> vfc_hil.runtime.b -> vfc_hil.runtime.a"]
 
 
-# Outside a protocol's package, only the registry should know any protocol; today the schema
-# still holds each protocol's configuration section (docs/architecture.md).
+# Outside a protocol's package nothing imports one: the registry loads each by name.
 PROTOCOL_PACKAGES = ("vfc_hil.drives.cia402", "vfc_hil.drives.odrive", "vfc_hil.drives.mit")
-KNOWS_A_PROTOCOL = {"vfc_hil.config.schema"}
 
 
-def test_only_the_schema_imports_a_protocol_from_outside_its_package(
-    graph: dict[str, set[str]],
-) -> None:
+def test_no_module_outside_a_protocols_package_imports_one(graph: dict[str, set[str]]) -> None:
     def inside(name: str) -> bool:
         return any(name == p or name.startswith(p + ".") for p in PROTOCOL_PACKAGES)
 
     outside = {m for m, ts in graph.items() if not inside(m) and any(inside(t) for t in ts)}
     print(f"modules outside a protocol's package that import one: {sorted(outside)}")
-    assert outside == KNOWS_A_PROTOCOL
+    assert not outside, sorted(outside)
+
+
+def package_of(name: str) -> str:
+    """A module's package below vfc_hil (vfc_hil.drives.cia402.codec -> vfc_hil.drives); the
+    top level's modules are each their own."""
+    parts = name.split(".")
+    return ".".join(parts[:2])
+
+
+def two_way_packages(graph: dict[str, set[str]]) -> list[str]:
+    arrows = {
+        (package_of(m), package_of(t))
+        for m, ts in graph.items()
+        for t in ts
+        if t in graph and package_of(m) != package_of(t)
+    }
+    return sorted(f"{a} <-> {b}" for a, b in arrows if (b, a) in arrows and a < b)
+
+
+def test_no_two_packages_import_each_other(graph: dict[str, set[str]]) -> None:
+    """Read as rooms, the packages' arrows run one way too (config never into the drives, the
+    drives' settings into config)."""
+    both = two_way_packages(graph)
+    assert not both, both
+
+
+def test_two_packages_that_import_each_other_are_seen() -> None:
+    graph = {
+        "vfc_hil.config.loading": {"vfc_hil.drives.registry"},
+        "vfc_hil.drives.registry": set(),
+        "vfc_hil.drives.cia402.settings": {"vfc_hil.config.constraints"},
+        "vfc_hil.config.constraints": set(),
+    }
+    assert two_way_packages(graph) == ["vfc_hil.config <-> vfc_hil.drives"]

@@ -10,14 +10,17 @@ import pytest
 
 from tests.conftest import CONFIGS
 from vfc_hil.config import load_config
+from vfc_hil.drives.cia402.describe import Cia402Frames
 from vfc_hil.drives.framedesc import FrameContext, describe_frame
 from vfc_hil.drives.mit import codec as mit
+from vfc_hil.drives.mit.describe import MitFrames
+from vfc_hil.drives.mit.settings import settings_of as mit_settings
 from vfc_hil.drives.odrive import codec as odrive
 from vfc_hil.drives.odrive.describe import odrive_name
 
-CIA = FrameContext(node_ids=(1, 2), rated_torque_nm={1: 50.0, 2: 20.0})
+CIA = FrameContext(node_ids=(1, 2), own=Cia402Frames(rated_torque_nm={1: 50.0, 2: 20.0}))
 MINI = mit.PRESETS["mini_cheetah"]
-MIT = FrameContext(node_ids=(1, 2), mit_ranges={1: MINI, 2: MINI})
+MIT = FrameContext(node_ids=(1, 2), own=MitFrames({1: MINI, 2: MINI}))
 
 
 def frame(cob: int, hexdata: str = "", **kw: Any) -> can.Message:
@@ -226,10 +229,12 @@ def test_the_context_of_a_configuration() -> None:
     """Each drive's rated torque and MIT ranges, by node id in joint order."""
     cia = FrameContext.from_config(load_config(CONFIGS / "arm.yaml"))
     assert cia.node_ids == (1, 2)
-    assert cia.rated_torque_nm == {1: 50.0, 2: 5.0}
+    assert isinstance(cia.own, Cia402Frames)
+    assert cia.own.rated_torque_nm == {1: 50.0, 2: 5.0}
     mcfg = load_config(CONFIGS / "arm-mit.yaml")
     ctx = FrameContext.from_config(mcfg)
-    assert dict(ctx.mit_ranges) == dict(zip(mcfg.drives.node_ids, mcfg.mit.joint_ranges(),
+    assert isinstance(ctx.own, MitFrames)
+    assert dict(ctx.own.ranges) == dict(zip(mcfg.drives.node_ids, mit_settings(mcfg).joint_ranges(),
                                             strict=True))  # fmt: skip
 
 
@@ -238,7 +243,8 @@ def test_cia402_pdos_follow_the_mapping_start_up_wrote() -> None:
     from vfc_hil.drives.cia402.pdo import PdoLayout
 
     layout = PdoLayout.from_lists([[0x6071, 0x6040]], [[0x6041, 0x6064], [0x6077, 0x1013]])
-    ctx = FrameContext(node_ids=(1, 2), rated_torque_nm={1: 50.0, 2: 20.0}, pdo_layout=layout)
+    own = Cia402Frames(rated_torque_nm={1: 50.0, 2: 20.0}, pdo_layout=layout)
+    ctx = FrameContext(node_ids=(1, 2), own=own)
     assert describe_frame("cia402", ctx, frame(0x181, "374200f40100")) == d(
         "TPDO1", 1, "TPDO1 node 1: statusword 0x4237 (operation enabled), position 128000",
         statusword=0x4237, state="operation enabled", sync_echo=2, position_increments=128_000,

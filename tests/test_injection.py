@@ -17,6 +17,7 @@ from tests.conftest import CONFIGS
 from vfc_hil.cli.main import main as vfc_hil_main
 from vfc_hil.config import ConfigError, load_config, with_injection
 from vfc_hil.config.injection import FAULT_NAMES, FaultKind, FaultSpec, parse_fault
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.rundir.samples import read_samples
 
 K = FaultKind
@@ -91,7 +92,9 @@ def test_simulator_defaults() -> None:
     # Above the service's own saturation, so that a saturated command never faults a drive.
     cfg = load_config(None)
     for joint in (0, 1):
-        saturation = cfg.limits.torque_nm[joint] / cfg.cia402.rated_torque_nm[joint] * 1000
+        saturation = (
+            cfg.limits.torque_nm[joint] / cia402_settings(cfg).rated_torque_nm[joint] * 1000
+        )
         assert sim.fault_torque_permille[joint] > saturation
 
 

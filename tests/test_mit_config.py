@@ -7,6 +7,7 @@ import pytest
 from tests.conftest import CONFIGS
 from vfc_hil.config import ConfigError, load_config
 from vfc_hil.drives.mit import codec as p
+from vfc_hil.drives.mit.settings import settings_of as mit_settings
 
 MIT = ("drives.protocol=mit", "limits.torque_nm=[18, 15]")  # the default presets: AK80-9s
 
@@ -14,12 +15,12 @@ MIT = ("drives.protocol=mit", "limits.torque_nm=[18, 15]")  # the default preset
 def test_mit_is_chosen_by_name_and_its_ranges_are_the_presets_with_the_overrides() -> None:
     cfg = load_config(None, [*MIT, "mit.gear_ratio=[2, 1]", "mit.direction=[1, -1]"])
     assert cfg.drives.protocol == "mit"
-    assert cfg.mit.joint_ranges() == (p.PRESETS["ak80_9"], p.PRESETS["ak80_9"])
-    assert (cfg.mit.gear_ratio, cfg.mit.direction) == ((2.0, 1.0), (1, -1))
+    assert mit_settings(cfg).joint_ranges() == (p.PRESETS["ak80_9"], p.PRESETS["ak80_9"])
+    assert (mit_settings(cfg).gear_ratio, mit_settings(cfg).direction) == ((2.0, 1.0), (1, -1))
     overrides = ["mit.preset=[ak10_9, mini_cheetah]", "mit.ranges.t_max=[null, 20]",
                  "mit.ranges.v_min=[-30, -30]"]  # fmt: skip
     cfg = load_config(None, [*MIT, *overrides])
-    shoulder, elbow = cfg.mit.joint_ranges()
+    shoulder, elbow = mit_settings(cfg).joint_ranges()
     assert (shoulder.t_min, shoulder.t_max, shoulder.v_min) == (-65.0, 65.0, -30.0)
     assert (elbow.t_min, elbow.t_max, elbow.v_min, elbow.v_max) == (-18.0, 20.0, -30.0, 65.0)
 
@@ -27,8 +28,8 @@ def test_mit_is_chosen_by_name_and_its_ranges_are_the_presets_with_the_overrides
 def test_arm_mit_is_the_cicese_arm_direct_drive_on_an_ak10_9_and_an_ak80_9_over_pi() -> None:
     cfg = load_config(CONFIGS / "arm-mit.yaml")
     assert cfg.arm.name == "cicese"
-    assert cfg.mit.gear_ratio == (1.0, 1.0)
-    shoulder, elbow = cfg.mit.joint_ranges()
+    assert mit_settings(cfg).gear_ratio == (1.0, 1.0)
+    shoulder, elbow = mit_settings(cfg).joint_ranges()
     assert (shoulder.t_max, elbow.t_max) == (65.0, 18.0)
     assert shoulder.p_max == elbow.p_max == pytest.approx(3.14159265)
     # 4x finer than the presets' +-12.5 rad: the Euler velocity's step at 400 Hz.

@@ -25,6 +25,7 @@ from vfc_hil.cli.main import main
 from vfc_hil.config import load_config
 from vfc_hil.drives.gearing import motor_torque
 from vfc_hil.drives.mit import codec as p
+from vfc_hil.drives.mit.settings import settings_of as mit_settings
 from vfc_hil.exitcodes import EXIT_FAULT
 from vfc_hil.plant.rigid_body import plant_from_config
 from vfc_hil.rundir.samples import read_samples
@@ -37,7 +38,7 @@ AT_S = f"{AT * 0.0025:g}"
 SHORT = ("--duration", "1", "--set", "run.steady_state_from_s=0")
 FAST = ("--set", "loop.lockstep_timeout_s=0.05")  # each missing reply is waited for this long
 STARTUP_FRAMES_TO_1 = 3  # exit (configure), exit (posture), enter (enable)
-RANGES = load_config(CONFIG).mit.joint_ranges()
+RANGES = mit_settings(load_config(CONFIG)).joint_ranges()
 ZERO = tuple(p.torque_command(0.0, r) for r in RANGES)
 
 Sent = tuple[str, int, float]  # ("enter" | "exit" | "zero" | "torque", node, actuator N m)
@@ -156,7 +157,7 @@ def test_lockstep_run_equals_the_offline_simulation(tmp_path: Path, controller: 
     cfg = load_config(CONFIG, [])
     hold = hold_torque(cfg, plant_from_config(cfg))
     assert abs(hold[0]) > 1.0  # the arm's gravity, not zero
-    m, ranges = cfg.mit, cfg.mit.joint_ranges()
+    m, ranges = mit_settings(cfg), mit_settings(cfg).joint_ranges()
     wanted = [p.torque_command(motor_torque(hold[j], m.gear_ratio[j], m.direction[j]),
                                ranges[j]) for j in (0, 1)]  # fmt: skip
     starts = [bytes(msg.data) for msg in can.LogReader(run.can_log) if msg.arbitration_id in NODES]

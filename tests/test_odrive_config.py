@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from vfc_hil.config import ConfigError, load_config
+from vfc_hil.drives.odrive.settings import settings_of as odrive_settings
 
 ODRIVE = "drives.protocol=odrive"
 
@@ -13,7 +14,10 @@ def test_cia402_is_the_default_and_odrive_is_chosen_by_name() -> None:
     assert load_config(None).drives.protocol == "cia402"
     cfg = load_config(None, [ODRIVE, "odrive.gear_ratio=[20, 8]", "odrive.direction=[1, -1]"])
     assert cfg.drives.protocol == "odrive"
-    assert (cfg.odrive.gear_ratio, cfg.odrive.direction) == ((20.0, 8.0), (1, -1))
+    assert (odrive_settings(cfg).gear_ratio, odrive_settings(cfg).direction) == (
+        (20.0, 8.0),
+        (1, -1),
+    )
 
 
 @pytest.mark.parametrize(

@@ -30,6 +30,7 @@ from vfc_hil.drives.gearing import motor_torque
 from vfc_hil.drives.odrive import codec as p
 from vfc_hil.drives.odrive.axis import controller_counts
 from vfc_hil.drives.odrive.session import OdriveSession
+from vfc_hil.drives.odrive.settings import settings_of as odrive_settings
 from vfc_hil.exitcodes import EXIT_FAULT
 from vfc_hil.rundir.samples import read_samples
 from vfc_hil.runtime.lifecycle import DriveLifecycle
@@ -304,7 +305,7 @@ def hold_motor_torques(config: str = CONFIG) -> tuple[float, float]:
     """Each axis's hold torque as start-up computes it: the model's gravity at the posture the
     axes report (float32 motor turns), as float32 motor torque."""
     cfg = load_config(config, [])
-    gear, direction = cfg.odrive.gear_ratio, cfg.odrive.direction
+    gear, direction = odrive_settings(cfg).gear_ratio, odrive_settings(cfg).direction
     q = tuple(math.radians(d) for d in cfg.plant.initial_q_deg)
     counts = controller_counts((q[0], q[1]), gear, direction)
     deg = [c * 360.0 / g for c, g in zip(counts, gear, strict=True)]
@@ -353,7 +354,7 @@ def test_in_real_time_the_arm_falls_from_its_enable_unless_held(
 
     def slow(self: OdriveSession, hold_nm: tuple[float, float]) -> None:
         enable(self, hold_nm)
-        time.sleep(self.cfg.odrive.heartbeat_period_ms / 1e3)
+        time.sleep(odrive_settings(self.cfg).heartbeat_period_ms / 1e3)
 
     monkeypatch.setattr(DriveLifecycle, "_check_posture", override)
     monkeypatch.setattr(OdriveSession, "enable", slow)

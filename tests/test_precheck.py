@@ -21,6 +21,7 @@ from vfc_hil.config import ConfigError, load_config
 from vfc_hil.control.fields import CircleField, ContourExtent
 from vfc_hil.control.reach import elbow_cos, elbow_range, margin_annulus, radius_at, reach, sin_deg
 from vfc_hil.drives.cia402 import codec as p
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.runtime.precheck import Refusal, check_before_motion, check_task
 
 L = 0.45  # the CICESE arm's links
@@ -336,7 +337,7 @@ def test_run_checks_the_posture_the_drives_report_before_enabling_them(
     frames = list(can.LogReader(can_log))
     # No cyclic phase: start-up's own SYNCs alone, which prove the PDO path, and its RPDOs, each
     # zero torque with "disable voltage".
-    proof = load_config(ARM).cia402.proof_syncs
+    proof = cia402_settings(load_config(ARM)).proof_syncs
     assert [f.arbitration_id for f in frames].count(p.SYNC_ID) == proof
     rpdos = [bytes(f.data) for f in frames if f.arbitration_id in (p.RPDO1_BASE + 1,
                                                                     p.RPDO1_BASE + 2)]  # fmt: skip

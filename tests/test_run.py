@@ -19,6 +19,7 @@ from tests.conftest import CONFIGS, REAL_TIME_TOLERANCE, tolerant
 from vfc_hil.cli.main import main
 from vfc_hil.config import load_config
 from vfc_hil.drives.cia402 import codec as p
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.rundir.samples import read_samples
 from vfc_hil.rundir.truth import REAL_TIME_NOTE
 
@@ -204,7 +205,7 @@ def test_can_log_records_every_frame(tmp_path: Path) -> None:
                 "--can-log", str(log))  # fmt: skip
     frames = list(can.LogReader(log))
     ids = [m.arbitration_id for m in frames]
-    proof = load_config(CONFIGS / "arm.yaml").cia402.proof_syncs  # start-up's own SYNCs
+    proof = cia402_settings(load_config(CONFIGS / "arm.yaml")).proof_syncs  # start-up's own SYNCs
     assert ids.count(p.SYNC_ID) >= s["cycles"] + proof
     assert ids.count(p.TPDO1_BASE + 1) >= s["cycles"] + proof
     rpdos = [bytes(m.data) for m in frames if m.arbitration_id == p.RPDO1_BASE + 2]

@@ -28,6 +28,7 @@ from vfc_hil.drives.frames import frame
 from vfc_hil.drives.gearing import joint_torque
 from vfc_hil.drives.mit import codec as p
 from vfc_hil.drives.mit.actuator import reported_position
+from vfc_hil.drives.mit.settings import settings_of as mit_settings
 from vfc_hil.plant.rigid_body import plant_from_config
 
 GEAR = (1.0, 2.0)
@@ -41,7 +42,7 @@ class Master:
 
     def __init__(self, cfg: Config, channel: str) -> None:
         self.cfg = cfg
-        self.ranges = cfg.mit.joint_ranges()
+        self.ranges = mit_settings(cfg).joint_ranges()
         self.bus = can.Bus(interface="vfc-inproc", channel=channel)
         self.arm = SimulatedMitArm(cfg, can.Bus(interface="vfc-inproc", channel=channel),
                                    "lockstep", inline=True)  # fmt: skip

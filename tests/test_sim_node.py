@@ -30,6 +30,7 @@ from firmware_sim.node import EDS_PATH, SimulatedArm
 from tests.pipes import first_line
 from vfc_hil.config import Config, load_config
 from vfc_hil.drives.cia402 import codec as c
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.drives.inproc import INTERFACE
 from vfc_hil.plant.rigid_body import plant_from_config
 
@@ -250,13 +251,16 @@ def test_sdo_reads_report_the_configuration(make_rig: RigFactory) -> None:
         node = rig.nodes[node_id]
         assert node.sdo[0x1000].raw == 0x00020192
         assert node.sdo[c.OD_RATED_TORQUE].raw == round(
-            rig.cfg.cia402.rated_torque_nm[joint] * 1000
+            cia402_settings(rig.cfg).rated_torque_nm[joint] * 1000
         )
         resolution = node.sdo[c.OD_POSITION_ENCODER_RESOLUTION]
         assert resolution[1].raw == rig.cfg.plant.encoder_counts_per_rev[joint]
         assert resolution[2].raw == 1
         assert node.sdo[c.OD_STATUSWORD].raw == 0x0250
-        assert node.sdo[c.OD_PRODUCER_HEARTBEAT_TIME].raw == rig.cfg.cia402.heartbeat_period_ms
+        assert (
+            node.sdo[c.OD_PRODUCER_HEARTBEAT_TIME].raw
+            == cia402_settings(rig.cfg).heartbeat_period_ms
+        )
         counts = rig.arm.plant.encoder_counts()[joint]
         assert node.sdo[c.OD_POSITION_ACTUAL].raw == c.to_int32(counts)
 
@@ -332,7 +336,7 @@ def test_nmt_start_stop_and_reset(make_rig: RigFactory) -> None:
     assert rig.arm.nmt_state(a) is c.NmtState.PRE_OPERATIONAL
     assert rig.arm.drives[a].state is c.State.SWITCH_ON_DISABLED
     assert rig.nodes[a].sdo[c.OD_PRODUCER_HEARTBEAT_TIME].raw == (
-        rig.cfg.cia402.heartbeat_period_ms
+        cia402_settings(rig.cfg).heartbeat_period_ms
     )
 
 
@@ -390,7 +394,7 @@ def test_rpdo_takes_effect_at_the_next_sync(make_rig: RigFactory) -> None:
     tpdos = rig.rec.wait_count(c.TPDO1_BASE + a, 2)
     assert [c.decode_tpdo(m.data)[2] for m in tpdos] == [0, 200]
     assert c.decode_tpdo(rig.rec.wait_count(c.TPDO1_BASE + b, 2)[1].data)[2] == 0
-    torque = 200 / 1000 * rig.cfg.cia402.rated_torque_nm[0]
+    torque = 200 / 1000 * cia402_settings(rig.cfg).rated_torque_nm[0]
     assert rig.arm.plant.applied_torque == (torque, 0.0)
     reference.advance(period)  # 1 -> 2 with zero torque
     reference.command((torque, 0.0))
@@ -463,14 +467,15 @@ def test_realtime_advances_by_the_wall_clock(make_rig: RigFactory) -> None:
 # --- supervision ---------------------------------------------------------------------------
 def test_heartbeat_consumer_quick_stops_both_drives(make_rig: RigFactory) -> None:
     rig = make_rig(overrides=("cia402.master.drive_consumer_timeout_ms=100",))
-    timeout_s = rig.cfg.cia402.master.drive_consumer_timeout_ms / 1000
-    master = c.HEARTBEAT_BASE + rig.cfg.cia402.master.node_id
+    timeout_s = cia402_settings(rig.cfg).master.drive_consumer_timeout_ms / 1000
+    master = c.HEARTBEAT_BASE + cia402_settings(rig.cfg).master.node_id
     for node_id in rig.ids:
         node = rig.nodes[node_id]
         node.sdo[c.OD_ABORT_CONNECTION_OPTION].raw = 3
         node.sdo[c.OD_QUICK_STOP_OPTION].raw = 5  # stay in quick stop active, to be seen
         node.sdo[c.OD_CONSUMER_HEARTBEAT_TIME][1].raw = c.heartbeat_consumer_entry(
-            rig.cfg.cia402.master.node_id, rig.cfg.cia402.master.drive_consumer_timeout_ms
+            cia402_settings(rig.cfg).master.node_id,
+            cia402_settings(rig.cfg).master.drive_consumer_timeout_ms,
         )
         rig.enable(node_id)
     rig.start_nmt()

@@ -35,9 +35,11 @@ from vfc_hil.cli.main import main
 from vfc_hil.config import Config, load_config
 from vfc_hil.drives.cia402 import codec as p
 from vfc_hil.drives.cia402.master import DriveMaster
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.drives.inproc import INTERFACE
 from vfc_hil.drives.odrive import codec as o
 from vfc_hil.drives.odrive.session import OdriveSession
+from vfc_hil.drives.odrive.settings import settings_of as odrive_settings
 from vfc_hil.drives.simulators import simulated_arm
 from vfc_hil.rundir.samples import SampleLog
 from vfc_hil.runtime.heartbeat import NAME
@@ -210,14 +212,14 @@ def cia402_enabled(bench: Bench) -> None:
 
 
 def master_heartbeats(cfg: Config, frames: list[can.Message]) -> list[can.Message]:
-    cob = p.HEARTBEAT_BASE + cfg.cia402.master.node_id
+    cob = p.HEARTBEAT_BASE + cia402_settings(cfg).master.node_id
     return [f for f in frames if f.arbitration_id == cob]
 
 
 def assert_stopped_by_their_consumers(bench: Bench, silent_from: float) -> None:
     """Each drive's EMCY 0x8130 a consumer timeout after the service's last heartbeat, and
     the drive out of OPERATION ENABLED; nothing the service sent stopped them."""
-    m = bench.cfg.cia402.master
+    m = cia402_settings(bench.cfg).master
     timeout_s = m.drive_consumer_timeout_ms / MS_PER_S
     bound = silent_from - bench.enabled_at + timeout_s + EMCY_SLACK_S
     came = bench.recorder.wait(lambda fs: all(heartbeat_lost(fs, n) for n in NODES), WAIT_S)
@@ -253,8 +255,8 @@ def test_a_start_up_that_hangs_after_the_enable_falls_silent_and_the_drives_stop
     passed without progress, then stops; a consumer timeout later each drive reacts per 0x6007
     (quick stop) and says so with EMCY 0x8130."""
     cia402_enabled(bench)
-    stall_s = 3 * bench.cfg.cia402.sdo_timeout_s + bench.cfg.loop.stall_timeout_s
-    period_s = bench.cfg.cia402.master.heartbeat_period_ms / MS_PER_S
+    stall_s = 3 * cia402_settings(bench.cfg).sdo_timeout_s + bench.cfg.loop.stall_timeout_s
+    period_s = cia402_settings(bench.cfg).master.heartbeat_period_ms / MS_PER_S
     # The last progress was start-up's last check, during the enable's last confirmation.
     assert_stopped_by_their_consumers(bench, bench.enabled_at + stall_s + period_s + SLACK_S)
     beats = master_heartbeats(bench.cfg, bench.recorder.snapshot())
@@ -287,13 +289,13 @@ def test_a_start_up_cut_off_the_bus_after_the_enable_leaves_the_drives_to_their_
     assert_stopped_by_their_consumers(bench, killed_at)
     frames = bench.recorder.snapshot()
     beats = [b.timestamp for b in master_heartbeats(bench.cfg, frames)]
-    period_s = bench.cfg.cia402.master.heartbeat_period_ms / MS_PER_S
+    period_s = cia402_settings(bench.cfg).master.heartbeat_period_ms / MS_PER_S
     # It was beating up to the kill, and nothing of the service came after it.
     assert killed_at - beats[-1] <= period_s + SLACK_S, (killed_at, beats)
     first_sdo = min(f.timestamp for f in frames if p.SDO_RX_BASE < f.arbitration_id
                     <= p.SDO_RX_BASE + max(NODES))  # fmt: skip
     assert beats[0] > first_sdo  # not before start-up's configuration (0x1016) began
-    service = {p.NMT_ID, p.SYNC_ID, p.HEARTBEAT_BASE + bench.cfg.cia402.master.node_id,
+    service = {p.NMT_ID, p.SYNC_ID, p.HEARTBEAT_BASE + cia402_settings(bench.cfg).master.node_id,
                *(p.SDO_RX_BASE + n for n in NODES)}  # fmt: skip
     assert not [f for f in frames if f.timestamp > killed_at and f.arbitration_id in service]
 
@@ -320,7 +322,7 @@ def test_odrive_has_no_master_heartbeat_and_a_hung_start_up_is_left_to_the_axes_
                     idle_at[node] = time.time()
             time.sleep(STATE_POLL_S)
         assert sorted(idle_at) == list(NODES), bench.states()
-        watchdog_s = bench.cfg.odrive.watchdog_timeout_s
+        watchdog_s = odrive_settings(bench.cfg).watchdog_timeout_s
         frames = bench.recorder.snapshot()
         for node, axis in bench.arm.axes.items():
             assert axis.error & o.ODriveError.WATCHDOG_TIMER_EXPIRED
@@ -374,7 +376,7 @@ def test_the_heartbeat_is_on_the_wire_from_before_the_first_enable_and_handed_ov
     own from its first cycle: one shorter interval at the hand-over, none after it (one
     sender at a time), and start-up's thread is gone once the run is over."""
     cfg = load_config(CONFIGS / "arm.yaml", [])
-    period_s = cfg.cia402.master.heartbeat_period_ms / MS_PER_S
+    period_s = cia402_settings(cfg).master.heartbeat_period_ms / MS_PER_S
     if slow:
         enable = DriveMaster.enable
 
@@ -400,7 +402,7 @@ def test_the_heartbeat_is_on_the_wire_from_before_the_first_enable_and_handed_ov
     assert not [t for t in threading.enumerate() if t.name == NAME]
 
     frames = list(can.LogReader(can_log))
-    cob = p.HEARTBEAT_BASE + cfg.cia402.master.node_id
+    cob = p.HEARTBEAT_BASE + cia402_settings(cfg).master.node_id
     beat_at = [i for i, f in enumerate(frames) if f.arbitration_id == cob]
     assert beat_at, "no heartbeat of the service in the log"
     assert max(consumer_writes(frames)) < beat_at[0] < min(controlword_writes(frames))

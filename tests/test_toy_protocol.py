@@ -1,5 +1,5 @@
 """A protocol added from the tests alone, as a third party would add one: its plugin registered
-by name (vfc_hil.drives.registry, the entry point group `vfc_hil.protocols` for an installed
+by name (vfc_hil.registry, the entry point group `vfc_hil.protocols` for an installed
 one) with its simulated arm (vfc_hil.drives.simulators), and `vfc-hil run --lockstep` drives the
 arm through it: start-up, the cyclic loop, the stop, the CAN log's cycles and its description.
 Nothing of vfc_hil names it."""
@@ -10,11 +10,13 @@ import json
 import math
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import can
 import pytest
+import yaml
 
 from tests.test_protocol_seam import (
     _COMMAND,
@@ -27,9 +29,11 @@ from tests.test_protocol_seam import (
     ToyProtocol,
     quantise,
 )
+from vfc_hil import registry
 from vfc_hil.cli.main import main
-from vfc_hil.config import Clock, Config
-from vfc_hil.drives import registry, simulators
+from vfc_hil.config import Clock, Config, ConfigError, load_config
+from vfc_hil.config.constraints import checks, positive
+from vfc_hil.drives import simulators
 from vfc_hil.drives.framedesc import FrameContext, describe_frame, result, unknown_frame
 from vfc_hil.drives.session import DriveInfo
 from vfc_hil.drives.wire import Plant, Wire
@@ -40,16 +44,25 @@ NAME = "toy-float"
 NODES = (1, 2)
 HELLO_BASE = 0x50  # + joint: start-up's "where are you" (answered on the feedback id)
 ENABLE_BASE = 0x60  # + joint: one byte, RUNNING or IDLE
-ANSWER_WAIT_S = 1.0
+ANSWER_WAIT_S = 1.0  # the toy section's default
+ASKED_WAIT_S = 0.75  # what a run sets it to
 DURATION_S = 4.0
 SETTLED_M = 1e-3  # the contour error at the run's end: on the circle (it settles within 3 s)
+
+
+@dataclass(frozen=True)
+class ToySettings:
+    """The toy's own section of the configuration (`toy-float`), as a third party's is."""
+
+    answer_wait_s: float = field(metadata=checks(positive))
 
 
 class ToySession:
     """Start-up over the toy frames: each drive says where it is, then is put in RUNNING."""
 
-    def __init__(self, bus: can.BusABC) -> None:
+    def __init__(self, bus: can.BusABC, answer_wait_s: float) -> None:
         self.bus = bus
+        self.answer_wait_s = answer_wait_s
         self.send_lock = threading.Lock()
         self.warnings: list[str] = []
 
@@ -64,7 +77,7 @@ class ToySession:
         for j in range(len(NODES)):
             self.bus.send(can.Message(arbitration_id=HELLO_BASE + j, is_extended_id=False))
         while len(got) < len(NODES):
-            msg = self.bus.recv(ANSWER_WAIT_S)
+            msg = self.bus.recv(self.answer_wait_s)
             assert msg is not None, "a toy drive did not say where it is"
             joint = msg.arbitration_id - FEEDBACK_BASE
             got[joint] = _FEEDBACK.unpack(msg.data)[0] / (2 * math.pi)
@@ -95,13 +108,20 @@ class ToyPlugin:
     name = NAME
     heartbeat = False
     hold_at_enable = False
+    section = ToySettings
+
+    def __init__(self, defaults: Path) -> None:
+        self.defaults = defaults
+        self.sessions: list[ToySession] = []
 
     def check(self, cfg: Config, where: Callable[[str], str], source: str) -> None:
         pass
 
     def session(self, cfg: Config, bus: can.BusABC, interrupted: Any, waiting: Any,
                 lockstep: bool) -> ToySession:  # fmt: skip
-        return ToySession(bus)
+        session = ToySession(bus, cfg.section(NAME, ToySettings).answer_wait_s)
+        self.sessions.append(session)
+        return session
 
     def cyclic(self, cfg: Config, infos: Sequence[DriveInfo], settings: Any,
                hold_nm: tuple[float, float]) -> ToyProtocol:  # fmt: skip
@@ -110,12 +130,18 @@ class ToyPlugin:
     def loop_settings(self, cfg: Config, infos: Sequence[DriveInfo]) -> dict[str, Any]:
         return {}
 
+    def longest_call_s(self, cfg: Config) -> float:
+        return cfg.section(NAME, ToySettings).answer_wait_s
+
     def stop_seen_after_s(self, cfg: Config) -> float:
         return 0.0
 
     def wire(self, cfg: Config) -> Wire:
         return Wire((1.0, 1.0), lambda plant: _revolutions(plant),
                     lambda tau: tuple(quantise(t) for t in tau))  # fmt: skip
+
+    def frame_context(self, cfg: Config) -> None:
+        return None
 
     def describe(self, ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
         if msg.arbitration_id == REQUEST_ID:
@@ -184,33 +210,43 @@ class ToyArm:
                 self._answer(j)
 
 
+@dataclass
+class Toy:
+    plugin: ToyPlugin
+    arms: list[ToyArm]
+
+
 @pytest.fixture
-def toy() -> Iterator[list[ToyArm]]:
-    """The toy protocol and its simulated arm registered, as the run's arms are kept."""
-    arms: list[ToyArm] = []
+def toy(tmp_path: Path) -> Iterator[Toy]:
+    """The toy protocol, with its section's defaults file, and its simulated arm registered, as
+    the run's arms are kept."""
+    defaults = tmp_path / "toy-defaults.yaml"
+    defaults.write_text(f"{NAME}:\n  answer_wait_s: {ANSWER_WAIT_S}\n", encoding="utf-8")
+    made = Toy(ToyPlugin(defaults), [])
 
     def arm(cfg: Config, bus: can.BusABC, clock: Clock, *, inline: bool = False) -> ToyArm:
-        made = ToyArm(cfg, bus, clock, inline=inline)
-        arms.append(made)
-        return made
+        one = ToyArm(cfg, bus, clock, inline=inline)
+        made.arms.append(one)
+        return one
 
-    registry.register(ToyPlugin())
+    registry.register(made.plugin)
     simulators.register(NAME, arm)
     try:
-        yield arms
+        yield made
     finally:
         registry.unregister(NAME)
         simulators.unregister(NAME)
 
 
 def test_a_protocol_registered_from_the_tests_runs_the_arm_in_lockstep(
-    tmp_path: Path, toy: list[ToyArm]
+    tmp_path: Path, toy: Toy
 ) -> None:
     out, log = tmp_path / "run", tmp_path / "can.log"
     argv = ["run", "--lockstep", "--duration", str(DURATION_S), "--out", str(out),
             "--can-log", str(log), "--no-figures", "--no-telemetry",
             "--set", f"drives.protocol={NAME}", "--set", "stop.controlled=false",
-            "--set", "bus.channel=vfc-toy-protocol"]  # fmt: skip
+            "--set", "bus.channel=vfc-toy-protocol",
+            "--set", f"{NAME}.answer_wait_s={ASKED_WAIT_S}"]  # fmt: skip
     assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["outcome"] == "completed"
@@ -218,15 +254,30 @@ def test_a_protocol_registered_from_the_tests_runs_the_arm_in_lockstep(
     # The controller drove the arm onto the circle through the toy frames alone.
     final = summary["contour_error_m"]["final"]
     assert abs(final) < SETTLED_M, final
-    (arm,) = toy
+    (arm,) = toy.arms
     assert arm.cycles > summary["cycles"]  # and the stop's
     assert arm.mode == [IDLE, IDLE]  # the stop reached both drives
+    # The toy's own key reached its session, and the run's configuration keeps it.
+    assert [s.answer_wait_s for s in toy.plugin.sessions] == [ASKED_WAIT_S]
+    kept = yaml.safe_load((out / "config.yaml").read_text(encoding="utf-8"))
+    assert kept[NAME] == {"answer_wait_s": ASKED_WAIT_S}
     # The CAN log read back in the toy's terms: every request a cycle start.
     frames = read_can_log(log).frames
     described = [describe_frame(NAME, FrameContext(node_ids=NODES), m) for m in frames]
     starts = cycle_starts(NAME, FrameContext(node_ids=NODES), described)
     assert len(starts) >= summary["cycles"]
     assert {d["kind"] for d in described} >= {"request", "command"}
+
+
+def test_a_third_party_protocols_keys_are_checked_as_the_services_are(toy: Toy) -> None:
+    """Its section's defaults come from its plugin; a key it does not have, or a value its
+    constraints refuse, is the configuration's error with the key's path."""
+    cfg = load_config(None, [f"drives.protocol={NAME}"])
+    assert cfg.section(NAME, ToySettings) == ToySettings(ANSWER_WAIT_S)
+    with pytest.raises(ConfigError, match=rf"{NAME}\.answer_wait_s: must be > 0"):
+        load_config(None, [f"{NAME}.answer_wait_s=0"])
+    with pytest.raises(ConfigError, match=rf"{NAME}\.answer_wait: unknown key"):
+        load_config(None, [f"{NAME}.answer_wait=1"])
 
 
 def test_a_protocol_nobody_registered_is_a_configuration_error(
@@ -237,3 +288,24 @@ def test_a_protocol_nobody_registered_is_a_configuration_error(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "drives.protocol: must be one of 'cia402', 'mit', 'odrive'" in err, err
+
+
+def test_an_installed_protocol_that_does_not_load_is_named(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A third party's entry point whose import fails: one line that names it, exit 2, and no
+    traceback (every configuration asks each installed protocol for its section)."""
+    dist = tmp_path / "vfc_hil_broken-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: vfc-hil-broken\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(
+        f"[{registry.GROUP}]\nbroken = vfc_hil_no_such_module.plugin:PLUGIN\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(registry, "_found", None)  # the entry points looked for afresh
+    argv = ["simulate", "--duration", "0.1", "--out", str(tmp_path / "run")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "the drive protocol 'broken' (vfc_hil_no_such_module.plugin:PLUGIN" in err, err
+    assert "ModuleNotFoundError" in err and "Traceback" not in err, err
+    assert not (tmp_path / "run").exists()

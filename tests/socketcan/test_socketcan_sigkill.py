@@ -34,6 +34,7 @@ from firmware_sim.node import EDS_PATH
 from tests.socketcan.conftest import CONFIG, STOP_TIMEOUT_S, VCAN, gather, stop_process
 from vfc_hil.config import load_config
 from vfc_hil.drives.cia402 import codec as c
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 from vfc_hil.rundir.samples import COLUMNS, read_samples
 from vfc_hil.rundir.summary import FILENAME as SUMMARY
 
@@ -63,7 +64,7 @@ POLL_S: Final = 0.1
 
 CFG: Final = load_config(CONFIG, list(SERVICE_SETTINGS))
 NODE_IDS: Final = CFG.drives.node_ids
-MASTER_IDS: Final = (c.SYNC_ID, c.HEARTBEAT_BASE + CFG.cia402.master.node_id)
+MASTER_IDS: Final = (c.SYNC_ID, c.HEARTBEAT_BASE + cia402_settings(CFG).master.node_id)
 QUICK_STOP: Final = 3  # 0x6007 abort connection option
 STOPPED: Final = frozenset({c.State.QUICK_STOP_ACTIVE, c.State.SWITCH_ON_DISABLED})
 
@@ -89,7 +90,7 @@ def wait_for_chunks(proc: subprocess.Popen[bytes], log: Path, err: Path) -> int:
 def test_sigkill_leaves_the_drives_stopped_by_their_heartbeat_consumer(
     firmware_sim: subprocess.Popen[str], tmp_path: Path
 ) -> None:
-    m = CFG.cia402.master
+    m = cia402_settings(CFG).master
     assert (m.abort_connection_option, m.quick_stop_option) == (QUICK_STOP, 2), "the premise"
     timeout_s = m.drive_consumer_timeout_ms / 1000
     beat_s = m.heartbeat_period_ms / 1000

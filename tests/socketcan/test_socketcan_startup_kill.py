@@ -34,6 +34,7 @@ from tests.socketcan.slow_startup import ENABLED
 from tests.stops import enables
 from vfc_hil.config import load_config
 from vfc_hil.drives.cia402 import codec as c
+from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
 
 pytestmark = pytest.mark.socketcan
 
@@ -55,7 +56,7 @@ SDO_TIMEOUT_S: Final = 2.0
 
 CFG: Final = load_config(CONFIG, list(SETTINGS))
 NODE_IDS: Final = CFG.drives.node_ids
-HEARTBEAT: Final = c.HEARTBEAT_BASE + CFG.cia402.master.node_id
+HEARTBEAT: Final = c.HEARTBEAT_BASE + cia402_settings(CFG).master.node_id
 MASTER_IDS: Final = (c.SYNC_ID, c.NMT_ID, HEARTBEAT, *(c.SDO_RX_BASE + n for n in NODE_IDS))
 STOPPED: Final = frozenset({c.State.QUICK_STOP_ACTIVE, c.State.SWITCH_ON_DISABLED})
 
@@ -64,7 +65,7 @@ def test_sigkill_in_start_up_after_the_enable_leaves_the_drives_to_their_consume
     firmware_sim: subprocess.Popen[str], tmp_path: Path
 ) -> None:
     timeout_s = CONSUMER_TIMEOUT_MS / MS_PER_S
-    beat_s = CFG.cia402.master.heartbeat_period_ms / MS_PER_S
+    beat_s = cia402_settings(CFG).master.heartbeat_period_ms / MS_PER_S
     argv = [sys.executable, "-m", "tests.socketcan.slow_startup", str(SLOW_S), "--",
             "run", "--config", str(CONFIG), "--lockstep", "--no-telemetry", "--duration", "5",
             "--out", str(tmp_path / "run"), "--no-figures",

@@ -11,8 +11,8 @@ import math
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from .. import registry
 from ..control.model import Mat2
-from ..drives import registry
 from ..errors import UsageError
 
 
@@ -31,7 +31,7 @@ Check = Callable[[Any], str | None]
 
 
 def known_protocol(v: str) -> str | None:
-    """A drive protocol installed or registered here (vfc_hil.drives.registry)."""
+    """A drive protocol installed or registered here (vfc_hil.registry)."""
     names = registry.names()
     if v in names:
         return None
@@ -86,6 +86,10 @@ def valid_node_ids(v: tuple[int, int]) -> str | None:
     if any(valid_node_id(x) for x in v):
         return "a CANopen node id is 1..127"
     return "the two drives need different node ids" if v[0] == v[1] else None
+
+
+def u16(v: int) -> str | None:
+    return None if 0 <= v <= 0xFFFF else "must be 0..65535 (an UNSIGNED16)"
 
 
 def u16_positive(v: int) -> str | None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -15,7 +15,7 @@ from typing import Any, get_type_hints
 
 import yaml
 
-from ..drives import registry
+from .. import registry
 from . import shipped
 from .checks import (
     build_arm,
@@ -23,7 +23,6 @@ from .checks import (
     check_fault_nodes,
     check_friction_compensation,
     check_plant_friction,
-    value_at,
 )
 from .constraints import ConfigError, unknown_key
 from .convert import convert
@@ -36,10 +35,30 @@ DEFAULTS_RESOURCE = "defaults.yaml"
 
 # --- loading ------------------------------------------------------------------------------
 def load_defaults() -> dict[str, Any]:
+    """The service's defaults, with each installed protocol's section after `drives` (its
+    plugin's defaults file)."""
     text = resources.files(RESOURCES).joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
     data = _load_yaml(text)
     assert isinstance(data, dict)
-    return data
+    sections = {name: _protocol_defaults(name) for name in registry.names()}
+    items = list(data.items())
+    at = list(data).index("drives") + 1
+    return dict([*items[:at], *((k, v) for k, v in sections.items() if v is not None), *items[at:]])
+
+
+def _protocol_defaults(name: str) -> dict[str, Any] | None:
+    """Protocol `name`'s section as its defaults file has it; None: it has no section."""
+    plugin = registry.plugin(name)
+    if plugin.section is None:
+        return None
+    source = f"the defaults of drive protocol {name!r}"
+    if plugin.defaults is None:
+        raise ConfigError(source, name, "its plugin has a section and no defaults file")
+    data = _parse_yaml(plugin.defaults.read_text(encoding="utf-8"), source)
+    section = data.get(name)
+    if not isinstance(section, dict) or len(data) != 1:
+        raise ConfigError(source, name, f"its defaults file must hold the {name} section alone")
+    return section
 
 
 Override = str | tuple[str, str]  # "key.path=value", or (the option it came from, that)
@@ -209,6 +228,16 @@ def _set_path(data: dict[str, Any], key: str, value: Any, label: str = "--set") 
         node[parts[-1]] = value
 
 
+def _protocol_sections(data: Mapping[str, Any], where: Callable[[str], str]) -> dict[str, Any]:
+    """Each installed protocol's section, converted to its plugin's type."""
+    out: dict[str, Any] = {}
+    for name in registry.names():
+        kind = registry.plugin(name).section
+        if kind is not None:
+            out[name] = convert(kind, data.get(name), name, where, ())
+    return out
+
+
 def _build(
     data: dict[str, Any],
     source: str,
@@ -227,7 +256,9 @@ def _build(
         if f.name in ("source", "overrides"):
             continue
         section = data.get(f.name)
-        if f.name == "arm":
+        if f.name == "protocols":
+            parsed["protocols"] = _protocol_sections(data, where)
+        elif f.name == "arm":
             parsed["arm"] = build_arm(section, where)
         elif f.name == "field":
             parsed["field"] = build_field_config(section, where, field_sources or FieldSources())
@@ -240,17 +271,6 @@ def _build(
     blame = where("simulator.inject")  # or the node ids, if only they were changed
     blame = blame if blame != source else where("drives.node_ids")
     check_fault_nodes(cfg, blame, "simulator.inject")
-    for timeout, period in (
-        ("drives.heartbeat_timeout_ms", "cia402.heartbeat_period_ms"),
-        ("cia402.master.drive_consumer_timeout_ms", "cia402.master.heartbeat_period_ms"),
-    ):
-        t_ms, p_ms = value_at(cfg, timeout), value_at(cfg, period)
-        if t_ms <= p_ms:
-            raise ConfigError(
-                where(timeout) if where(timeout) != source else where(period),
-                timeout,
-                f"({t_ms} ms) must be longer than {period} ({p_ms} ms)",
-            )
     registry.plugin(cfg.drives.protocol).check(cfg, where, source)
     check_friction_compensation(cfg, where, source)
     if cfg.loop.max_gap_s <= cfg.loop.period_s:

@@ -1,20 +1,17 @@
 """The configuration's schema: one frozen dataclass a section, their fields' constraints
-attached as metadata (vfc_hil.config.constraints), and `Config`, which holds them all.
+attached as metadata (vfc_hil.config.constraints), and `Config`, which holds them all; each
+drive protocol's section is its plugin's (vfc_hil.registry), held by name.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, NewType, get_args
+from typing import Any, Final, Literal, NewType, TypeVar, get_args
 
 from ..control.arm import ArmParams
 from ..control.model import Mat2
-from ..drives.cia402.codec import INT16_MAX
-from ..drives.cia402.settings import Cia402Config
-from ..drives.mit.settings import MitConfig
-from ..drives.odrive.settings import OdriveConfig, endpoint_id
 from .constraints import (
     below_one,
     checks,
@@ -24,12 +21,14 @@ from .constraints import (
     non_negative_pair,
     positive,
     positive_definite,
+    u16,
     u16_positive,
     valid_node_ids,
     valid_priority,
 )
 from .injection import FaultSpec
 
+S = TypeVar("S")
 Pair = tuple[float, float]
 IntPair = tuple[int, int]
 # A gain: written as a diagonal pair or a full 2x2 list, held row-major.
@@ -159,7 +158,7 @@ class LoopConfig:
 class DrivesConfig:
     """What every protocol's drives have; each protocol's own keys are in its section."""
 
-    # A protocol installed here (vfc_hil.drives.registry), so that the error for any other
+    # A protocol installed here (vfc_hil.registry), so that the error for any other
     # lists those there are.
     protocol: str = field(metadata=checks(known_protocol))
     node_ids: IntPair = field(metadata=checks(valid_node_ids))
@@ -169,6 +168,9 @@ class DrivesConfig:
 
 def _int32(v: int) -> str | None:
     return None if -(2**31) <= v < 2**31 else "must fit an INTEGER32 (encoder increments)"
+
+
+INT16_MAX: Final = 2**15 - 1  # CiA 301's INTEGER16, a target torque's type
 
 
 def _permille_limits(v: IntPair) -> str | None:
@@ -208,7 +210,7 @@ class SimulatorConfig:
     sync_window_periods: float = field(metadata=checks(non_negative))
     cia402_drive: SimCia402Drive
     odrive_encoder_msg_rate_ms: int = field(metadata=checks(non_negative))
-    odrive_encoder_msg_rate_endpoint: int = field(metadata=checks(endpoint_id))
+    odrive_encoder_msg_rate_endpoint: int = field(metadata=checks(u16))
 
 
 def _loopback_endpoints(v: tuple[str, ...]) -> str | None:
@@ -380,9 +382,9 @@ class Config:
     run: RunConfig
     bus: dict[str, Any]
     drives: DrivesConfig
-    cia402: Cia402Config
-    odrive: OdriveConfig
-    mit: MitConfig
+    # Each installed protocol's own section by its name, as its plugin types it (the top-level
+    # key named as the protocol): a third party's protocol brings its keys so (vfc_hil.registry).
+    protocols: Mapping[str, Any]
     simulator: SimulatorConfig
     zenoh: ZenohConfig
     view: ViewConfig
@@ -390,6 +392,17 @@ class Config:
     source: str = dataclasses.field(default="defaults", compare=False)
     # The keys given by --set (or an option that stands for one), in order, with their label.
     overrides: tuple[tuple[str, str], ...] = dataclasses.field(default=(), compare=False)
+
+    def section(self, name: str, kind: type[S]) -> S:
+        """Protocol `name`'s section, of the type its package gives it."""
+        found = self.protocols.get(name)
+        if not isinstance(found, kind):
+            raise LookupError(f"the configuration has no {name!r} section of {kind.__name__}")
+        return found
+
+    def with_section(self, name: str, section: object) -> Config:
+        """This configuration with protocol `name`'s section replaced."""
+        return dataclasses.replace(self, protocols={**self.protocols, name: section})
 
     @property
     def plant_arm(self) -> ArmParams:
@@ -420,6 +433,11 @@ class Config:
         arm = data.pop("arm")
         data.pop("source")
         data.pop("overrides")
+        # Each protocol's section at the top level, where a file gives it, after `drives`.
+        protocols = data.pop("protocols")
+        at = list(data).index("drives") + 1
+        items = list(data.items())
+        data = dict([*items[:at], *protocols.items(), *items[at:]])
         for gains in (data["controller"]["inverse_dynamics"], data["controller"]["two_loop"]):
             for key, (a, b, c, d) in gains.items():
                 gains[key] = [[a, b], [c, d]]

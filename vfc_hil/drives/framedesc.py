@@ -1,7 +1,7 @@
 """What a CAN frame of a run means, in its drives' protocol: one line for a person and the values.
 
 Each protocol describes its own frames (its package's describe.py, over its codec), asked here
-by name (vfc_hil.drives.registry), so that a frame is read as the service and the drives read
+by name (vfc_hil.registry), so that a frame is read as the service and the drives read
 it; what they share is here. For the MCAP export of a run's CAN log (`vfc_hil.rundir.mcap`,
 /can/frames), and for anyone reading a log by hand:
 
@@ -14,13 +14,13 @@ A frame the protocol does not define, or one of the wrong length, is described a
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Final
 
 import can
 
-from . import registry
+from .. import registry
 
 if TYPE_CHECKING:
     from ..config import Config
@@ -33,26 +33,17 @@ ERROR_FRAME: Final = "error frame"
 @dataclass(frozen=True)
 class FrameContext:
     """What a run's configuration says that a frame does not: which nodes are its drives, in
-    which joint order, a CiA 402 drive's rated torque, an MIT actuator's ranges. The protocols'
-    own values are theirs to read (typed there): this module imports none of them."""
+    which joint order, and what the protocol itself needs (its plugin's `frame_context`: a CiA
+    402 drive's rated torque, an MIT actuator's ranges), typed in its package; None: what it
+    assumes without a configuration."""
 
     node_ids: tuple[int, ...] = ()
-    rated_torque_nm: Mapping[int, float] = field(default_factory=dict)
-    mit_ranges: Mapping[int, Any] = field(default_factory=dict)  # mit.codec.Ranges by node
-    # CiA 402: the PDO mapping start-up wrote (cia402.pdo.PdoLayout), which the PDOs' bytes
-    # follow; None: the simulated drive's.
-    pdo_layout: Any = None
+    own: Any = None
 
     @classmethod
     def from_config(cls, cfg: Config) -> FrameContext:
-        nodes = tuple(cfg.drives.node_ids)
-        ranges = cfg.mit.joint_ranges()
-        return cls(
-            node_ids=nodes,
-            rated_torque_nm=dict(zip(nodes, cfg.cia402.rated_torque_nm, strict=True)),
-            mit_ranges=dict(zip(nodes, ranges, strict=True)),
-            pdo_layout=cfg.cia402.pdo.layout,
-        )
+        own = registry.plugin(cfg.drives.protocol).frame_context(cfg)
+        return cls(node_ids=tuple(cfg.drives.node_ids), own=own)
 
 
 def g(x: float) -> str:

@@ -1,6 +1,6 @@
 """The simulated arms, found by the protocol they speak, as python-can finds its interfaces: an
 entry point of the group `vfc_hil.simulated_arms` names each (pyproject.toml), and `register`
-adds one from code (a test's toy protocol, beside its plugin: vfc_hil.drives.registry).
+adds one from code (a test's toy protocol, beside its plugin: vfc_hil.registry).
 
 The service starts one in its own process (`simulator.embedded`) without importing the
 simulator's package: the simulator depends on the service's codecs and models, never the other

@@ -26,7 +26,7 @@ from typing import Any, Final
 
 import can
 
-from ..drives import registry
+from .. import registry
 from ..drives.framedesc import FrameContext
 
 LOCKSTEP: Final = "lockstep"

@@ -21,10 +21,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .. import registry
 from ..config import Config
 from ..config.build import build_controller, build_field
 from ..control.model import ArmModel
-from ..drives import registry
 from ..drives.wire import Wire
 from ..plant.rigid_body import ArmPlant, TruthRecorder, plant_from_config
 from ..rundir.samples import SampleLog

@@ -25,11 +25,11 @@ from typing import Any
 
 import can
 
+from .. import registry
 from ..config import Config
 from ..config.build import build_controller, build_field
 from ..control.controllers import ControlStep
 from ..control.model import ArmModel
-from ..drives import registry
 from ..drives.session import DriveError, DriveInfo, StartupSession
 from ..rundir.samples import SampleLog
 from .heartbeat import StartupHeartbeat
@@ -42,10 +42,6 @@ from .stopping import ControlledStop, StopSettings
 
 MS_PER_S = 1e3
 SHUTDOWN_CYCLES = 5  # cycles allowed for each step of the stop (quick stop, disable voltage)
-# Start-up checks for signals between its steps; an SDO exchange, retried once, takes up to two
-# SDO timeouts. Longer than this many, plus the loop's stall bound, without a check is a
-# blocked call.
-STARTUP_STALL_SDO_TIMEOUTS = 3
 DEG_PER_REV = 360.0
 MEASURED_POSTURE = "the posture the drives report (position actual)"
 
@@ -266,8 +262,10 @@ def _shutdown_cycles(cfg: Config) -> int:
 
 def _startup_stall_s(cfg: Config) -> float:
     """Start-up's stall bound: longer than this without a check of its is a blocked call (the
-    signal watchdog interrupts it, and start-up's heartbeat falls silent)."""
-    return STARTUP_STALL_SDO_TIMEOUTS * cfg.cia402.sdo_timeout_s + cfg.loop.stall_timeout_s
+    signal watchdog interrupts it, and start-up's heartbeat falls silent): the protocol's
+    longest call, and the loop's stall bound beyond it."""
+    longest = registry.plugin(cfg.drives.protocol).longest_call_s(cfg)
+    return longest + cfg.loop.stall_timeout_s
 
 
 def _tell(message: str) -> None:

@@ -8,16 +8,30 @@ from collections.abc import Callable
 
 from ...config import Config, ConfigError
 from .pdo import OD_HIGH_RESOLUTION_TIME_STAMP
+from .settings import settings_of
 
 
 def check_cia402(cfg: Config, where: Callable[[str], str], source: str) -> None:
-    """A PDO layout the cyclic path can use, with what the chosen feedback check needs, and
-    windows that close in order: the drive's, the service's, before the next SYNC."""
+    """Heartbeats that a timeout waits for longer than their period, a PDO layout the cyclic
+    path can use with what the chosen feedback check needs, and windows that close in order:
+    the drive's, the service's, before the next SYNC."""
 
     def blame(key: str, other: str) -> str:
         return where(key) if where(key) != source else where(other)
 
-    c = cfg.cia402
+    c = settings_of(cfg)
+    for timeout, t_ms, period, p_ms in (
+        ("drives.heartbeat_timeout_ms", cfg.drives.heartbeat_timeout_ms,
+         "cia402.heartbeat_period_ms", c.heartbeat_period_ms),
+        ("cia402.master.drive_consumer_timeout_ms", c.master.drive_consumer_timeout_ms,
+         "cia402.master.heartbeat_period_ms", c.master.heartbeat_period_ms),
+    ):  # fmt: skip
+        if t_ms <= p_ms:
+            raise ConfigError(
+                blame(timeout, period),
+                timeout,
+                f"({t_ms} ms) must be longer than {period} ({p_ms} ms)",
+            )
     try:
         layout = c.pdo.layout
     except ValueError as exc:

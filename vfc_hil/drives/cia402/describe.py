@@ -6,6 +6,8 @@ read as the service and the drives read it (vfc_hil.drives.framedesc).
 from __future__ import annotations
 
 import struct
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 import can
@@ -43,7 +45,18 @@ _SDO_HEAD: Final = struct.Struct("<BHB")
 _U32: Final = struct.Struct("<I")
 
 
+@dataclass(frozen=True)
+class Cia402Frames:
+    """What a CiA 402 frame's description needs of the run (FrameContext.own): each drive's
+    rated torque by node, for the torques in N m, and the PDO mapping start-up wrote, which
+    the PDOs' bytes follow (None: the simulated drive's)."""
+
+    rated_torque_nm: Mapping[int, float] = field(default_factory=dict)
+    pdo_layout: PdoLayout | None = None
+
+
 def describe(ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
+    own = ctx.own if isinstance(ctx.own, Cia402Frames) else Cia402Frames()
     cob, data = msg.arbitration_id, bytes(msg.data)
     if msg.is_remote_frame:
         return unknown_frame(msg)
@@ -55,7 +68,7 @@ def describe(ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
     if node == 0:
         return unknown_frame(msg)
     who = f"node {node}"
-    layout = SIMULATED_DRIVE_LAYOUT if ctx.pdo_layout is None else ctx.pdo_layout
+    layout = SIMULATED_DRIVE_LAYOUT if own.pdo_layout is None else own.pdo_layout
     mapped = _pdo_of(layout, base)
     if mapped is not None:
         if len(data) != mapped.length:
@@ -63,7 +76,7 @@ def describe(ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
             return malformed(mapped.name, node, who, why)
         if mapped.transmit:
             return _tpdo(node, mapped, data)
-        return _rpdo(ctx, node, mapped, data)
+        return _rpdo(own, node, mapped, data)
     try:
         if base == cia402.EMCY_BASE:
             emcy = cia402.Emergency.decode(data)
@@ -130,7 +143,7 @@ def _tpdo(node: int, mapped: PdoMap, data: bytes) -> dict[str, Any]:
     return result(mapped.name, node, f"{mapped.name} node {node}: {', '.join(parts)}", values)
 
 
-def _rpdo(ctx: FrameContext, node: int, mapped: PdoMap, data: bytes) -> dict[str, Any]:
+def _rpdo(own: Cia402Frames, node: int, mapped: PdoMap, data: bytes) -> dict[str, Any]:
     objects = dict(zip(mapped.objects, mapped.format.unpack(data), strict=True))
     cw, torque = objects[cia402.OD_CONTROLWORD], objects[cia402.OD_TARGET_TORQUE]
     try:
@@ -139,7 +152,7 @@ def _rpdo(ctx: FrameContext, node: int, mapped: PdoMap, data: bytes) -> dict[str
         command = None
     values: dict[str, Any] = {"controlword": cw, "command": command,
                               "target_torque_permille": torque}  # fmt: skip
-    rated = ctx.rated_torque_nm.get(node)
+    rated = own.rated_torque_nm.get(node)
     nm = ""
     if rated is not None:
         values["target_torque_nm"] = cia402.permille_to_torque(torque, rated)

@@ -29,6 +29,7 @@ from . import codec as p
 from . import eds as cia402_eds
 from . import pdo
 from .cyclic import COUNTER_BITS, ECHO, STOP_CONTROLWORDS
+from .settings import settings_of
 
 # How often the statusword is polled over SDO while waiting for a state change.
 STATE_POLL_S = 0.005
@@ -65,8 +66,9 @@ class DriveMaster:
         lockstep: bool = False,
     ) -> None:
         self.cfg = cfg
+        self.settings = settings_of(cfg)
         self.lockstep = lockstep
-        self.layout = cfg.cia402.pdo.layout
+        self.layout = self.settings.pdo.layout
         self.warnings: list[str] = []  # what start-up did without, for the run's warnings
         self._interrupted = interrupted
         self._waiting = waiting  # told, once a wait outlasts its first poll, what it waits for
@@ -83,7 +85,7 @@ class DriveMaster:
         self._booted: dict[int, threading.Event] = {}
         for node_id in cfg.drives.node_ids:
             node = canopen.RemoteNode(node_id, canopen.ObjectDictionary())  # type: ignore[no-untyped-call]
-            node.sdo.RESPONSE_TIMEOUT = cfg.cia402.sdo_timeout_s
+            node.sdo.RESPONSE_TIMEOUT = self.settings.sdo_timeout_s
             self.network.add_node(node)
             event = threading.Event()
             node.nmt.add_heartbeat_callback(_on_boot(event))
@@ -128,19 +130,19 @@ class DriveMaster:
         return infos
 
     def _configure_one(self, node_id: int) -> DriveInfo:
-        m = self.cfg.cia402.master
+        m = self.settings.master
         consumer = p.heartbeat_consumer_entry(m.node_id, m.drive_consumer_timeout_ms)
         writes: list[tuple[int, int, str, int, str]] = [
             (p.OD_TARGET_TORQUE, 0, "<h", 0, "target torque"),
             (p.OD_MODES_OF_OPERATION, 0, "<b", p.MODE_CST, "mode of operation"),
-            (p.OD_PRODUCER_HEARTBEAT_TIME, 0, "<H", self.cfg.cia402.heartbeat_period_ms,
+            (p.OD_PRODUCER_HEARTBEAT_TIME, 0, "<H", self.settings.heartbeat_period_ms,
              "producer heartbeat time"),
             (p.OD_CONSUMER_HEARTBEAT_TIME, 1, "<I", consumer, "consumer heartbeat time"),
             (p.OD_QUICK_STOP_OPTION, 0, "<h", m.quick_stop_option, "quick stop option"),
             (p.OD_ABORT_CONNECTION_OPTION, 0, "<h", m.abort_connection_option,
              "abort connection option"),
         ]  # fmt: skip
-        if self.cfg.cia402.feedback == ECHO:
+        if self.settings.feedback == ECHO:
             # The SYNC carries a counter and the drive's TPDO echoes it (cia402's docstring):
             # a drive that cannot aborts here, before it ever moves.
             writes.append((p.OD_SYNC_COUNTER_OVERFLOW, 0, "<B", p.SYNC_COUNTER_OVERFLOW,
@@ -169,7 +171,7 @@ class DriveMaster:
     # --- the PDO mapping -------------------------------------------------------------------
     @property
     def sync_window_us(self) -> int:
-        c = self.cfg.cia402
+        c = self.settings
         return round(c.sync_window_periods * self.cfg.loop.period_s * US_PER_S)
 
     def _write_sync_window(self, node_id: int) -> bool:
@@ -326,7 +328,7 @@ class DriveMaster:
 
         Start-up's own SYNCs, not the loop's: no drive produces torque yet, and the loop's
         first SYNC is its first cycle."""
-        c = self.cfg.cia402
+        c = self.settings
         layout = self.layout
         codec = pdo.TpdoCodec(layout)
         period = self.cfg.loop.period_s
@@ -390,7 +392,7 @@ class DriveMaster:
         """The TPDOs that answer the proof's SYNC `k`, once every one came; a refusal for an
         EMCY, a TPDO that does not come within cia402.proof_timeout_s, or one that comes
         twice."""
-        timeout = self.cfg.cia402.proof_timeout_s
+        timeout = self.settings.proof_timeout_s
         deadline = time.monotonic() + timeout
         with arrived:
             while True:
@@ -450,7 +452,7 @@ class DriveMaster:
         k: int,
         counter: int,
     ) -> None:
-        c = self.cfg.cia402
+        c = self.settings
         if len(payload) != tpdo.length:
             raise DriveError(
                 f"drive {node} answered start-up's SYNC with {tpdo.name} of {len(payload)} bytes; "
@@ -479,7 +481,7 @@ class DriveMaster:
 
     def _check_stamps(self, stamps: dict[int, list[tuple[int, float]]]) -> None:
         """time-stamp: each drive's 0x1013 advanced by the time between the proof's SYNCs."""
-        c = self.cfg.cia402
+        c = self.settings
         tol_us = c.time_stamp_tolerance_periods * self.cfg.loop.period_s * US_PER_S
         for node, seen in stamps.items():
             for (s0, t0), (s1, t1) in itertools.pairwise(seen):
@@ -502,7 +504,7 @@ class DriveMaster:
     # --- the vendor's EDS ------------------------------------------------------------------
     def _check_eds(self) -> None:
         """cia402.eds, when given: everything start-up touches is in it, before any write."""
-        path = self.cfg.cia402.eds
+        path = self.settings.eds
         if not path:
             return
         needs = self._needs()
@@ -533,7 +535,7 @@ class DriveMaster:
             Need(pdo.OD_SYNC_WINDOW, 0, "I", "synchronous window length", write=True,
                  optional=True),
         ]  # fmt: skip
-        if self.cfg.cia402.feedback == ECHO:
+        if self.settings.feedback == ECHO:
             needs.append(Need(p.OD_SYNC_COUNTER_OVERFLOW, 0, "B", "synchronous counter overflow",
                               write=True))  # fmt: skip
         for mapped in (*self.layout.rpdos, *self.layout.tpdos):
@@ -567,7 +569,7 @@ class DriveMaster:
         """Every drive's target torque set to its hold torque, then every drive walked to
         SWITCHED ON, then each enabled in turn without a wait between them (the confirmations
         after), so that they start producing torque as close together as SDO allows."""
-        rated = self.cfg.cia402.rated_torque_nm
+        rated = self.settings.rated_torque_nm
         for (node_id, hold), r in zip(zip(self.nodes, hold_nm, strict=True), rated, strict=True):
             self._interrupted()
             permille = p.torque_to_permille(hold, r)
@@ -596,7 +598,7 @@ class DriveMaster:
         self._download(node_id, p.OD_CONTROLWORD, 0, "<H", controlword, "controlword")
 
     def _wait_state(self, node_id: int, want: p.State) -> p.State:
-        deadline = time.monotonic() + self.cfg.cia402.sdo_timeout_s
+        deadline = time.monotonic() + self.settings.sdo_timeout_s
         while True:
             state = self.state(node_id)
             if state is want:

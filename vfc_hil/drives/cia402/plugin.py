@@ -4,10 +4,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from importlib import resources
 from typing import Any, Final
 
 import can
 
+from ... import registry
 from ...config import Config
 from ..framedesc import FrameContext, starts_after_arming
 from ..session import DriveInfo
@@ -15,10 +17,15 @@ from ..wire import Wire
 from . import codec as p
 from .checks import check_cia402
 from .cyclic import ECHO, Cia402Cyclic, quantise
+from .describe import Cia402Frames
 from .describe import describe as describe_frame
 from .master import DriveMaster
+from .settings import Cia402Config, settings_of
 
 MS_PER_S: Final = 1e3
+# Start-up looks for signals between its SDO exchanges; one, retried once, takes up to two SDO
+# timeouts: three is a blocked call.
+SDO_TRANSFER_ATTEMPTS: Final = 3
 
 
 def _enables(d: dict[str, Any]) -> bool:
@@ -36,6 +43,8 @@ class Cia402:
     name: Final = "cia402"
     heartbeat: Final = True
     hold_at_enable: Final = True
+    section: Final = Cia402Config
+    defaults: Final = resources.files(__package__ or "").joinpath("defaults.yaml")
 
     def check(self, cfg: Config, where: Callable[[str], str], source: str) -> None:
         check_cia402(cfg, where, source)
@@ -49,7 +58,7 @@ class Cia402:
     def cyclic(
         self, cfg: Config, infos: Sequence[DriveInfo], settings: Any, hold_nm: tuple[float, float]
     ) -> Cia402Cyclic:
-        c = cfg.cia402
+        c = settings_of(cfg)
         # The drives produce start-up's hold torque until the loop's first RPDO.
         rated = [d.rated_torque_nm for d in infos]
         hold = [p.torque_to_permille(t, r) for t, r in zip(hold_nm, rated, strict=True)]
@@ -61,7 +70,7 @@ class Cia402:
 
     def loop_settings(self, cfg: Config, infos: Sequence[DriveInfo]) -> dict[str, Any]:
         """The loop's settings of the feedback check in use (`cia402.feedback`)."""
-        c = cfg.cia402
+        c = settings_of(cfg)
         if c.feedback == ECHO:
             return {}
         period = cfg.loop.period_s
@@ -73,16 +82,25 @@ class Cia402:
             ),
         }
 
+    def longest_call_s(self, cfg: Config) -> float:
+        """An SDO transfer of canopen's, with its retries."""
+        return SDO_TRANSFER_ATTEMPTS * settings_of(cfg).sdo_timeout_s
+
     def stop_seen_after_s(self, cfg: Config) -> float:
         return 0.0  # the next TPDO shows the statusword
 
     def wire(self, cfg: Config) -> Wire:
-        rated = cfg.cia402.rated_torque_nm
+        rated = settings_of(cfg).rated_torque_nm
         return Wire(
             cfg.plant.encoder_counts_per_rev,
             lambda plant: plant.encoder_counts(),
             lambda tau: quantise(tau, rated),
         )
+
+    def frame_context(self, cfg: Config) -> Cia402Frames:
+        c = settings_of(cfg)
+        rated = dict(zip(cfg.drives.node_ids, c.rated_torque_nm, strict=True))
+        return Cia402Frames(rated_torque_nm=rated, pdo_layout=c.pdo.layout)
 
     def describe(self, ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
         return describe_frame(ctx, msg)
@@ -96,4 +114,4 @@ class Cia402:
         )  # fmt: skip
 
 
-PLUGIN: Final = Cia402()
+PLUGIN: Final[registry.Plugin] = Cia402()  # typed: mypy holds it to the registry's interface

@@ -1,6 +1,6 @@
 """The CiA 402 section of the configuration (`cia402`): its keys, their types and each
-key's own constraints, as the schema (vfc_hil.config.schema) holds it; checks.py has the checks
-across keys.
+key's own constraints, as its plugin gives it to the configuration (Config.protocols);
+checks.py has the checks across keys.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from ...config.constraints import (
     valid_node_id,
     valid_quick_stop_option,
 )
+from ...config.schema import Config
 from .pdo import PdoLayout
 
 Pair = tuple[float, float]
@@ -74,3 +75,8 @@ class Cia402Config:
     proof_timeout_s: float = field(metadata=checks(positive))
     eds: str
     master: MasterConfig
+
+
+def settings_of(cfg: Config) -> Cia402Config:
+    """The `cia402` section of a loaded configuration."""
+    return cfg.section("cia402", Cia402Config)

@@ -8,6 +8,7 @@ import math
 from collections.abc import Callable
 
 from ...config import Config, ConfigError
+from .settings import settings_of
 
 
 def check_mit(cfg: Config, where: Callable[[str], str], source: str) -> None:
@@ -22,7 +23,7 @@ def check_mit(cfg: Config, where: Callable[[str], str], source: str) -> None:
                 return where(k)
         return source
 
-    m = cfg.mit
+    m = settings_of(cfg)
     try:
         ranges = m.joint_ranges()
     except ValueError as exc:

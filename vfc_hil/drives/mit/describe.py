@@ -4,6 +4,8 @@ own codec, so that a log is read as the service and the drives read it (vfc_hil.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 import can
@@ -18,13 +20,22 @@ MIT_SPECIALS: Final = {
 }
 
 
+@dataclass(frozen=True)
+class MitFrames:
+    """What an MIT frame's description needs of the run (FrameContext.own): each actuator's
+    ranges by motor id, over which its fields are packed (none: a frame is shown as bytes)."""
+
+    ranges: Mapping[int, mit.Ranges] = field(default_factory=dict)
+
+
 def describe(ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
+    own = ctx.own if isinstance(ctx.own, MitFrames) else MitFrames()
     if msg.is_remote_frame:
         return unknown_frame(msg)
     cob, data = msg.arbitration_id, bytes(msg.data)
     if cob == mit.MASTER_ID and len(data) in mit.REPLY_LENGTHS:
         motor = data[0]
-        ranges = ctx.mit_ranges.get(motor)
+        ranges = own.ranges.get(motor)
         who = f"motor {motor}"
         if ranges is None:
             return result("reply", motor, f"reply {who}: {data.hex()} (not a drive of the run)",
@@ -40,7 +51,7 @@ def describe(ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
     if special is not None:
         text = MIT_SPECIALS[special]
         return result(text, cob, f"{text} {who}")
-    ranges = ctx.mit_ranges.get(cob)
+    ranges = own.ranges.get(cob)
     if ranges is None:
         return result("command", cob, f"command {who}: {data.hex()} (not a drive of the run)",
                        {"data": data.hex()})  # fmt: skip

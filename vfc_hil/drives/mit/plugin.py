@@ -4,19 +4,23 @@ entry point `vfc_hil.protocols` names it): what each step of a run asks of it, i
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from importlib import resources
 from typing import Any, Final
 
 import can
 
+from ... import registry
 from ...config import Config
 from ..framedesc import FrameContext, starts_after_arming
-from ..session import DriveInfo
+from ..session import POLL_S, DriveInfo
 from ..wire import Wire
 from .actuator import ControllerCounts
 from .checks import check_mit
 from .cyclic import MitCyclic, counts_per_rev, quantise
+from .describe import MitFrames
 from .describe import describe as describe_frame
 from .session import MitSession
+from .settings import MitConfig, settings_of
 
 ENTER: Final = "enter motor mode"
 STARTS: Final = frozenset({ENTER, "exit motor mode", "command"})
@@ -28,6 +32,8 @@ class Mit:
     # loop.max_missed_cycles bounds.
     heartbeat: Final = False
     hold_at_enable: Final = True
+    section: Final = MitConfig
+    defaults: Final = resources.files(__package__ or "").joinpath("defaults.yaml")
 
     def check(self, cfg: Config, where: Callable[[str], str], source: str) -> None:
         check_mit(cfg, where, source)
@@ -41,7 +47,7 @@ class Mit:
     def cyclic(
         self, cfg: Config, infos: Sequence[DriveInfo], settings: Any, hold_nm: tuple[float, float]
     ) -> MitCyclic:
-        m = cfg.mit
+        m = settings_of(cfg)
         cyclic = MitCyclic([d.node_id for d in infos], m.joint_ranges(), m.gear_ratio,
                            m.direction, m.torque_tolerance_nm)  # fmt: skip
         cyclic.hold(hold_nm)  # the replies report it from the first cycle
@@ -50,11 +56,15 @@ class Mit:
     def loop_settings(self, cfg: Config, infos: Sequence[DriveInfo]) -> dict[str, Any]:
         return {}
 
+    def longest_call_s(self, cfg: Config) -> float:
+        """A wait's receive: it looks for a signal at each poll."""
+        return POLL_S
+
     def stop_seen_after_s(self, cfg: Config) -> float:
         return 0.0  # the reply to the stop's command
 
     def wire(self, cfg: Config) -> Wire:
-        m = cfg.mit
+        m = settings_of(cfg)
         ranges = m.joint_ranges()
         counts = ControllerCounts(ranges, m.gear_ratio, m.direction)
         return Wire(
@@ -62,6 +72,10 @@ class Mit:
             lambda plant: counts(plant.state),
             lambda tau: quantise(tau, ranges, m.gear_ratio, m.direction),
         )
+
+    def frame_context(self, cfg: Config) -> MitFrames:
+        ranges = settings_of(cfg).joint_ranges()
+        return MitFrames(dict(zip(cfg.drives.node_ids, ranges, strict=True)))
 
     def describe(self, ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
         return describe_frame(ctx, msg)
@@ -81,4 +95,4 @@ class Mit:
                                    need_armed=True)  # fmt: skip
 
 
-PLUGIN: Final = Mit()
+PLUGIN: Final[registry.Plugin] = Mit()  # typed: mypy holds it to the registry's interface

@@ -33,6 +33,7 @@ from ..frames import frame
 from ..session import POLL_S, BusSession, DriveError, DriveInfo
 from . import codec as p
 from .cyclic import counts_per_rev
+from .settings import settings_of
 
 NO_RATED_TORQUE: Final = float("nan")  # an MIT actuator takes torques in N m: no rated torque
 
@@ -48,7 +49,8 @@ class MitSession(BusSession):
         waiting: Callable[[str], None] = lambda message: None,
     ) -> None:
         super().__init__(cfg, bus, interrupted, waiting)
-        self._ranges = cfg.mit.joint_ranges()
+        self.settings = settings_of(cfg)
+        self._ranges = self.settings.joint_ranges()
         # node -> (its frame's timestamp, its last reply)
         self._replies: dict[int, tuple[float, p.Reply]] = {}
 
@@ -56,7 +58,7 @@ class MitSession(BusSession):
     def configure(self) -> list[DriveInfo]:
         """Exit motor mode to each actuator, its reply awaited for up to drives.boot_timeout_s.
         The controller counts the actuator's rad: counts per revolution = 2 pi * gear ratio."""
-        cpr = counts_per_rev(self.cfg.mit.gear_ratio)
+        cpr = counts_per_rev(self.settings.gear_ratio)
         infos = []
         for node in self.node_ids:
             self._interrupted()
@@ -72,7 +74,7 @@ class MitSession(BusSession):
         for node in self.node_ids:
             self._interrupted()
             reply = self._exchange(node, p.EXIT_MOTOR_MODE, "exit motor mode frame")
-            out.append(self.cfg.mit.direction[self._joint[node]] * reply.p)
+            out.append(self.settings.direction[self._joint[node]] * reply.p)
         return out
 
     # --- activate / deactivate ---------------------------------------------------------------
@@ -91,7 +93,7 @@ class MitSession(BusSession):
                 (got := self._replies.get(n)) is not None and got[0] >= sent for n in self.node_ids
             )
 
-        timeout = self.cfg.mit.state_timeout_s
+        timeout = self.settings.state_timeout_s
         if not self._wait(answered, timeout):
             node = next(n for n in self.node_ids
                         if (got := self._replies.get(n)) is None or got[0] < sent)  # fmt: skip
@@ -130,7 +132,7 @@ class MitSession(BusSession):
             got = self._replies.get(node)
             return got is not None and got[0] >= sent
 
-        timeout = self.cfg.drives.boot_timeout_s if booting else self.cfg.mit.state_timeout_s
+        timeout = self.cfg.drives.boot_timeout_s if booting else self.settings.state_timeout_s
         if booting and not self._wait(answered, POLL_S):
             bus = ", ".join(f"{k}={v}" for k, v in self.cfg.bus.items())
             self._waiting(f"waiting up to {timeout:g} s for drive {node}'s reply (on 0x"

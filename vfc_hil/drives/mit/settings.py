@@ -1,6 +1,6 @@
 """The MIT mini-cheetah section of the configuration (`mit`): its keys, their types and each
-key's own constraints, as the schema (vfc_hil.config.schema) holds it; checks.py has the checks
-across keys.
+key's own constraints, as its plugin gives it to the configuration (Config.protocols);
+checks.py has the checks across keys.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ...config.constraints import checks, directions, finite, non_negative_pair, positive
+from ...config.schema import Config
 from . import codec as mit
 
 Pair = tuple[float, float]
@@ -51,7 +52,7 @@ def _mit_can_timeout(v: float) -> str | None:
 
 @dataclass(frozen=True)
 class MitConfig:
-    """The MIT mini-cheetah actuators (`drives.protocol: mit`); see defaults.yaml."""
+    """The MIT mini-cheetah actuators (`drives.protocol: mit`); defaults.yaml beside this module."""
 
     preset: tuple[str, str] = field(metadata=checks(_mit_presets))
     ranges: dict[str, Any] = field(metadata=checks(_mit_ranges))
@@ -72,3 +73,8 @@ class MitConfig:
                     values[key] = float(pair[j])
             out.append(mit.Ranges(**values))
         return out[0], out[1]
+
+
+def settings_of(cfg: Config) -> MitConfig:
+    """The `mit` section of a loaded configuration."""
+    return cfg.section("mit", MitConfig)

@@ -9,6 +9,7 @@ from typing import Final
 
 from ...config import Config, ConfigError
 from .codec import BROADCAST_NODE_ID
+from .settings import settings_of
 
 MAX_NODE_ID: Final = BROADCAST_NODE_ID - 1  # 0x3F addresses the drives without one
 
@@ -29,14 +30,14 @@ def check_odrive(cfg: Config, where: Callable[[str], str], source: str) -> None:
             f"drives'), got {ids[0]}, {ids[1]}",
         )
     timeout_ms = cfg.drives.heartbeat_timeout_ms
-    period_ms = cfg.odrive.heartbeat_period_ms
+    period_ms = settings_of(cfg).heartbeat_period_ms
     if timeout_ms <= period_ms:
         raise ConfigError(
             blame("drives.heartbeat_timeout_ms", "odrive.heartbeat_period_ms"),
             "drives.heartbeat_timeout_ms",
             f"({timeout_ms} ms) must be longer than odrive.heartbeat_period_ms ({period_ms} ms)",
         )
-    watchdog = cfg.odrive.watchdog_timeout_s
+    watchdog = settings_of(cfg).watchdog_timeout_s
     if watchdog <= cfg.loop.max_gap_s:
         raise ConfigError(
             blame("odrive.watchdog_timeout_s", "loop.max_gap_s"),

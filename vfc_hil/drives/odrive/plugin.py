@@ -4,19 +4,22 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from importlib import resources
 from typing import Any, Final
 
 import can
 
+from ... import registry
 from ...config import Config
 from ..framedesc import FrameContext, starts_after_arming
-from ..session import DriveInfo
+from ..session import POLL_S, DriveInfo
 from ..wire import Wire
 from .axis import controller_counts
 from .checks import check_odrive
 from .cyclic import OdriveCyclic, quantise
 from .describe import describe as describe_frame
 from .session import OdriveSession
+from .settings import OdriveConfig, settings_of
 
 MS_PER_S: Final = 1e3
 REQUEST: Final = "Get_Encoder_Estimates request"
@@ -27,6 +30,8 @@ class Odrive:
     name: Final = "odrive"
     heartbeat: Final = True
     hold_at_enable: Final = True
+    section: Final = OdriveConfig
+    defaults: Final = resources.files(__package__ or "").joinpath("defaults.yaml")
 
     def check(self, cfg: Config, where: Callable[[str], str], source: str) -> None:
         check_odrive(cfg, where, source)
@@ -40,23 +45,30 @@ class Odrive:
     def cyclic(
         self, cfg: Config, infos: Sequence[DriveInfo], settings: Any, hold_nm: tuple[float, float]
     ) -> OdriveCyclic:
-        o = cfg.odrive
+        o = settings_of(cfg)
         return OdriveCyclic([d.node_id for d in infos], o.gear_ratio, o.direction)
 
     def loop_settings(self, cfg: Config, infos: Sequence[DriveInfo]) -> dict[str, Any]:
         return {}
 
+    def longest_call_s(self, cfg: Config) -> float:
+        """A wait's receive: it looks for a signal at each poll."""
+        return POLL_S
+
     def stop_seen_after_s(self, cfg: Config) -> float:
         """An axis shows its new state only in its next heartbeat (firmware 0.6)."""
-        return cfg.odrive.heartbeat_period_ms / MS_PER_S
+        return settings_of(cfg).heartbeat_period_ms / MS_PER_S
 
     def wire(self, cfg: Config) -> Wire:
-        gear, direction = cfg.odrive.gear_ratio, cfg.odrive.direction
+        gear, direction = settings_of(cfg).gear_ratio, settings_of(cfg).direction
         return Wire(
             gear,
             lambda plant: controller_counts((plant.state[0], plant.state[1]), gear, direction),
             lambda tau: quantise(tau, gear, direction),
         )
+
+    def frame_context(self, cfg: Config) -> None:
+        return None  # its frames carry their meaning
 
     def describe(self, ctx: FrameContext, msg: can.Message) -> dict[str, Any]:
         return describe_frame(ctx, msg)
@@ -78,4 +90,4 @@ class Odrive:
                                    need_armed=True)  # fmt: skip
 
 
-PLUGIN: Final = Odrive()
+PLUGIN: Final[registry.Plugin] = Odrive()  # typed: mypy holds it to the registry's interface

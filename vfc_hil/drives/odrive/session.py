@@ -37,6 +37,7 @@ from ..gearing import motor_torque
 from ..session import POLL_S, BusSession, DriveError, DriveInfo
 from . import codec as p
 from .cyclic import describe_error, remote_frame, state_name
+from .settings import settings_of
 
 ENCODER_MSG_RATE_OFF: Final = 0  # axis0.config.can.encoder_msg_rate_ms: no cyclic estimates
 FEEDS_PER_WATCHDOG: Final = 4  # zero torques sent to a closed-loop axis per watchdog timeout
@@ -66,14 +67,15 @@ class OdriveSession(BusSession):
         waiting: Callable[[str], None] = lambda message: None,
     ) -> None:
         super().__init__(cfg, bus, interrupted, waiting)
+        self.settings = settings_of(cfg)
         self._heard = {n: _Heard() for n in self.node_ids}
         self._requested: dict[int, float] = {}  # node -> when its estimates were last requested
         self._closed_loop: set[int] = set()  # axes asked for closed loop: fed while waiting
         self._hold: dict[int, bytes] = {}  # node -> its Set_Input_Torque of the hold torque
         self._last_feed = 0.0
-        self._endpoint = cfg.odrive.encoder_msg_rate_endpoint  # 0: not given
+        self._endpoint = self.settings.encoder_msg_rate_endpoint  # 0: not given
         self._cyclic_allowed = self._endpoint != 0  # until the read-back shows them off
-        self._feed_s = cfg.odrive.watchdog_timeout_s / FEEDS_PER_WATCHDOG
+        self._feed_s = self.settings.watchdog_timeout_s / FEEDS_PER_WATCHDOG
 
     # --- configure ---------------------------------------------------------------------------
     def configure(self) -> list[DriveInfo]:
@@ -88,7 +90,7 @@ class OdriveSession(BusSession):
             self._send(node, p.Command.CLEAR_ERRORS, p.encode_clear_errors(), "Clear_Errors")
             self._send(node, p.Command.SET_CONTROLLER_MODE, mode, "Set_Controller_Mode")
             infos.append(
-                DriveInfo(node, NO_RATED_TORQUE, self.cfg.odrive.gear_ratio[self._joint[node]])
+                DriveInfo(node, NO_RATED_TORQUE, self.settings.gear_ratio[self._joint[node]])
             )
         if self._endpoint:
             self._stop_cyclic_estimates()
@@ -99,7 +101,7 @@ class OdriveSession(BusSession):
         sdo_write_settle_s (a 0.6.11+ firmware's confirmation of the write is not the read's
         answer), then each axis's value read back (RxSdo read, TxSdo answer) within
         state_timeout_s: it must be 0. Cyclic estimates heard until then are dropped."""
-        o = self.cfg.odrive
+        o = self.settings
         write = p.encode_rx_sdo_write_u32(self._endpoint, ENCODER_MSG_RATE_OFF)
         what = f"encoder_msg_rate_ms (endpoint {self._endpoint})"
         for node in self.node_ids:
@@ -135,7 +137,7 @@ class OdriveSession(BusSession):
         """Each axis's position in the controller's counts (direction * motor turns), asked for
         by a remote frame: where the arm is before any axis is in closed loop."""
         out = []
-        timeout = self.cfg.odrive.state_timeout_s
+        timeout = self.settings.state_timeout_s
         for node in self.node_ids:
             self._interrupted()
             sent = time.monotonic()
@@ -153,7 +155,7 @@ class OdriveSession(BusSession):
                     f"{timeout:g} s"
                 )
             assert heard.estimates is not None
-            out.append(self.cfg.odrive.direction[self._joint[node]] * heard.estimates.pos_turns)
+            out.append(self.settings.direction[self._joint[node]] * heard.estimates.pos_turns)
         return out
 
     # --- activate / deactivate ---------------------------------------------------------------
@@ -161,7 +163,7 @@ class OdriveSession(BusSession):
         """Each axis's hold torque (`hold_nm`, N m at the joint, as motor torque), then closed
         loop control, both back to back; then a heartbeat of each, sent after the requests,
         showing closed loop without an axis error, all within state_timeout_s."""
-        o = self.cfg.odrive
+        o = self.settings
         self._interrupted()
         for node in self.node_ids:
             j = self._joint[node]

@@ -1,6 +1,6 @@
 """The ODrive CANSimple section of the configuration (`odrive`): its keys, their types and each
-key's own constraints, as the schema (vfc_hil.config.schema) holds it; checks.py has the checks
-across keys.
+key's own constraints, as its plugin gives it to the configuration (Config.protocols);
+checks.py has the checks across keys.
 """
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ...config.constraints import checks, directions, positive, u16_positive
+from ...config.schema import Config
 
 Pair = tuple[float, float]
 IntPair = tuple[int, int]
@@ -20,7 +21,7 @@ def endpoint_id(v: int) -> str | None:
 
 @dataclass(frozen=True)
 class OdriveConfig:
-    """The ODrive CANSimple axes (`drives.protocol: odrive`); see defaults.yaml."""
+    """The ODrive CANSimple axes (`drives.protocol: odrive`); defaults.yaml beside this module."""
 
     gear_ratio: Pair = field(metadata=checks(positive))
     direction: IntPair = field(metadata=checks(directions))
@@ -29,3 +30,8 @@ class OdriveConfig:
     state_timeout_s: float = field(metadata=checks(positive))
     encoder_msg_rate_endpoint: int = field(metadata=checks(endpoint_id))
     sdo_write_settle_s: float = field(metadata=checks(positive))
+
+
+def settings_of(cfg: Config) -> OdriveConfig:
+    """The `odrive` section of a loaded configuration."""
+    return cfg.section("odrive", OdriveConfig)

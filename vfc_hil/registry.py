@@ -4,9 +4,10 @@ adds one from code (a bench's own drive, a test's toy protocol). The lifecycle, 
 the configuration, the offline loop, the CAN log's reader and the frame descriptions ask here,
 and no module outside a protocol's package imports anything of one.
 
-At the bottom of the tree: it imports no plugin until one is asked for, so the configuration
-asks it without an arrow up; the types a plugin takes and gives (Config, DriveInfo, the loop's
-settings) are above it, named here as Any.
+At the bottom of the tree, outside the drives' package: it imports no plugin until one is asked
+for, so the configuration asks it (a protocol's section, its checks) without an arrow up or into
+the drives; the types a plugin takes and gives (Config, DriveInfo, the loop's settings) are
+above it, named here as Any.
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Sequence
 from importlib.metadata import entry_points
+from importlib.resources.abc import Traversable
 from typing import Any, Final, Protocol
+
+from .errors import UsageError
 
 GROUP: Final = "vfc_hil.protocols"
 
@@ -38,6 +42,19 @@ class Plugin(Protocol):
         """Whether its start-up enables the drives with the model's gravity torque."""
         ...
 
+    @property
+    def section(self) -> type[Any] | None:
+        """The frozen dataclass of its configuration section, the top-level key named as the
+        protocol (its keys' constraints in their fields' metadata, vfc_hil.config.constraints);
+        None: it has no keys of its own."""
+        ...
+
+    @property
+    def defaults(self) -> Traversable | None:
+        """The YAML file of its section's defaults, every key of `section` (its package's
+        defaults.yaml, say)."""
+        ...
+
     def check(self, cfg: Any, where: Callable[[str], str], source: str) -> None:
         """Its checks of a loaded configuration (ConfigError), beyond each key's own."""
         ...
@@ -59,6 +76,11 @@ class Plugin(Protocol):
         """Its fields of the loop's settings (LoopSettings), if any."""
         ...
 
+    def longest_call_s(self, cfg: Any) -> float:
+        """The longest one call of its start-up may block between two looks for a signal (an
+        SDO transfer with its retries, say): start-up's stall bound is longer by this."""
+        ...
+
     def stop_seen_after_s(self, cfg: Any) -> float:
         """How long after a stop step its drives may show the new state in their answers."""
         ...
@@ -66,6 +88,11 @@ class Plugin(Protocol):
     def wire(self, cfg: Any) -> Any:
         """What its drives make of the plant and of a torque, for the offline loop
         (vfc_hil.drives.wire.Wire)."""
+        ...
+
+    def frame_context(self, cfg: Any) -> Any:
+        """What its frame descriptions need of a run's configuration beyond the drives' node
+        ids (vfc_hil.drives.framedesc.FrameContext.own); None: nothing."""
         ...
 
     def describe(self, ctx: Any, msg: Any) -> dict[str, Any]:
@@ -79,6 +106,10 @@ class Plugin(Protocol):
 
 class UnknownProtocol(LookupError):
     """No plugin of that name is installed or registered."""
+
+
+class BrokenPlugin(UsageError):
+    """An installed protocol's entry point does not load: its package's fault, named."""
 
 
 _lock = threading.RLock()  # a plugin loaded under it may ask the registry again
@@ -123,6 +154,12 @@ def plugin(name: str) -> Plugin:
         if ep is None:
             known = ", ".join(sorted({*_entry_points(), *_plugins}))
             raise UnknownProtocol(f"no drive protocol {name!r} (there are: {known})")
-        loaded: Plugin = ep.load()
+        try:
+            loaded: Plugin = ep.load()
+        except Exception as exc:  # whatever a third party's import raises
+            raise BrokenPlugin(
+                f"the drive protocol {name!r} ({ep.value}, entry point group {GROUP}) does not "
+                f"load: {type(exc).__name__}: {exc}"
+            ) from exc
         _plugins[name] = loaded
         return loaded
