@@ -84,7 +84,7 @@ def tpdos(layout: pdo.PdoLayout, node: int, values: dict[int, int]) -> list[tupl
 
 def forge(run: Run, arms: list[firmware_sim.node.SimulatedArm], check: str) -> Any:
     """A hook that, just before the SYNC of cycle AT, puts on the bus TPDOs that answer it as
-    well as a third party can: the drives' statuswords (and the echo of that SYNC's counter),
+    well as a third party can: the drives' drive_words (and the echo of that SYNC's counter),
     the positions they report now, the torque commanded, and the time stamp of the drive's
     last sample (a forger cannot know the next)."""
     intruder = Intruder(run.channel)

@@ -384,7 +384,7 @@ def test_more_faults_during_the_stop_do_not_cut_it_short(tmp_path: Path) -> None
     result, bus, _ = run_loop(tmp_path, emcys)
     assert_safe_stop(result, bus, 33, "drive 2: EMCY 0x2310 (error register 0x03)")
     assert result.heard_after_stop == {1, 2}
-    assert {p.decode_state(sw) for sw in result.statuswords.values()} == {
+    assert {p.decode_state(sw) for sw in result.drive_words.values()} == {
         p.State.SWITCH_ON_DISABLED
     }
 

@@ -207,7 +207,7 @@ def test_a_fault_the_protocol_reads_stops_the_run_at_its_cycle(tmp_path: Path) -
         "stopped", "toy fault 2a", 8  # found by the housekeeping before cycle 8
     )  # fmt: skip
     assert bus.mode == [IDLE, IDLE]
-    assert result.statuswords == {1: IDLE, 2: IDLE}
+    assert result.drive_words == {1: IDLE, 2: IDLE}
     assert result.heard_after_stop == frozenset({1, 2})
 
 
@@ -323,7 +323,7 @@ def test_commands_that_start_the_cycle_and_answers_on_a_shared_id(tmp_path: Path
     assert len(commands) == CYCLES + 2
     assert _COMMAND.unpack(commands[-1]) == (0.0, IDLE)
     assert bus.mode == [IDLE, IDLE]
-    assert result.statuswords == {1: IDLE, 2: IDLE}
+    assert result.drive_words == {1: IDLE, 2: IDLE}
     assert result.heard_after_stop == frozenset({1, 2})
 
 

@@ -245,7 +245,7 @@ def test_vfc_hil_stop_stops_a_real_time_run_within_two_periods(
     timing = r.timing
     stalled = (timing.lateness.max or 0.0) + timing.skipped_cycles * cfg.loop.period_s
     assert 0 <= reaction <= 2 * cfg.loop.period_s + stalled
-    assert {d for d in r.statuswords.values()} == {0x0250}  # switch on disabled
+    assert {d for d in r.drive_words.values()} == {0x0250}  # switch on disabled
 
 
 def test_the_last_status_says_no_state_for_a_drive_that_did_not_answer_the_stop(

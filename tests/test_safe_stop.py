@@ -482,7 +482,7 @@ def test_a_bug_in_the_cycle_stops_the_drives_then_shows_its_traceback(
 # --- a third party on the bus ----------------------------------------------------------------
 def forge_tpdos(run: Run, arms: list[firmware_sim.node.SimulatedArm], offset_counts: int) -> Any:
     """A hook that, just before the SYNC of cycle AT, puts on the bus a TPDO pair that answers
-    it: the right counter, the drives' statuswords, the torque the service commanded, and the
+    it: the right counter, the drives' drive_words, the torque the service commanded, and the
     positions the drives report now, joint 1's moved by `offset_counts`. It reaches the service
     ahead of the drives' own answers."""
     intruder = Intruder(run.channel)

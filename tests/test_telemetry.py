@@ -245,7 +245,7 @@ def test_golden_one_sample_batch() -> None:
 
 
 def test_a_version_1_message_still_decodes_its_statuswords_as_drive_words() -> None:
-    """Version 1 (CiA 402 statuswords, u16, 132-byte rows), as docs/telemetry.md gave it."""
+    """Version 1 (CiA 402 drive_words, u16, 132-byte rows), as docs/telemetry.md gave it."""
     v1 = bytes.fromhex("564643540100010003000000" + GOLDEN_BODY + "37063712")
     batch = decode_batch(v1)
     assert (batch.version, batch.dropped_before, len(batch)) == (1, 3, 1)

@@ -307,5 +307,6 @@ def test_an_installed_protocol_that_does_not_load_is_named(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "the drive protocol 'broken' (vfc_hil_no_such_module.plugin:PLUGIN" in err, err
-    assert "ModuleNotFoundError" in err and "Traceback" not in err, err
+    assert "ModuleNotFoundError" in err, err
+    assert "Traceback" not in err, err
     assert not (tmp_path / "run").exists()

@@ -151,7 +151,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     "word": sw,
                     "answered_stop": node in r.heard_after_stop,
                 }
-                for node, sw in r.statuswords.items()
+                for node, sw in r.drive_words.items()
             },
             "warnings": outcome.warnings,
             "telemetry": outcome.telemetry,

@@ -155,7 +155,7 @@ class DriveLifecycle:
         except BaseException as exc:  # a bug loop.run let through: the stop all the same
             loop.shut_down()
             return LoopResult("error", f"internal error: {exc!r}", 0, loop.timing,
-                              dict(loop.statuswords), error=exc)  # fmt: skip
+                              dict(loop.drive_words), error=exc)  # fmt: skip
         finally:
             self._restore_process()
 

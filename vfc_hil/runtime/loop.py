@@ -181,7 +181,7 @@ class LoopResult:
     stop_reason: str | None
     cycles: int
     timing: Timing
-    statuswords: dict[int, int]
+    drive_words: dict[int, int]
     stopped_at: float | None = None  # the loop's clock when it decided to stop
     stop_cycle: int | None = None  # the cycle in which the stop was decided
     stop_t: float | None = None  # that cycle's time in the log's time base (s from the start)
@@ -310,7 +310,7 @@ class CyclicLoop:
         self._faulted: frozenset[int] = frozenset()  # joints whose drive faulted on its own
         self.timing = Timing()
         self.frames = FrameCounts()
-        self.statuswords: dict[int, int] = {d.node_id: 0 for d in drives}  # each drive's word
+        self.drive_words: dict[int, int] = {d.node_id: 0 for d in drives}  # each drive's word
         self._feedback_index = protocol.feedback_ids
         self._heartbeat_seen: dict[int, float] = {}  # node id -> the loop's clock at its last one
         self._malformed_seen = False  # a malformed frame arrived in this cycle
@@ -712,11 +712,11 @@ class CyclicLoop:
             frames.torque_steps_limited = self.slew.limited
         common: dict[str, Any] = {
             "timing": self.timing,
-            "statuswords": dict(self.statuswords),
+            "drive_words": dict(self.drive_words),
             "protocol": self.protocol.name,
             "states": {
                 n: None if (w := self._stop_words.get(n)) is None else self.protocol.state(w)
-                for n in self.statuswords
+                for n in self.drive_words
             },
             "frames": frames,
             "stop": self._stop_record,
@@ -942,7 +942,7 @@ class CyclicLoop:
         positions = []
         faulted = self._faulted
         for i, fb in enumerate(got):
-            self.statuswords[self.drives[i].node_id] = fb.word
+            self.drive_words[self.drives[i].node_id] = fb.word
             if faulted and i in faulted:  # in FAULT by its own doing: its position still holds
                 positions.append(pr.unwrap(i, fb.position))
                 continue
@@ -993,7 +993,7 @@ class CyclicLoop:
         self._last_row = (t, cycle, sent, e_c, speed)
         tel = self.telemetry
         if tel is not None:
-            words = self.statuswords
+            words = self.drive_words
             tel.offer((t, cycle, *step.q, *step.qd, *step.x, *step.xd, *step.v, e_c,
                        speed, *sent.tau, lateness, *words.values()))  # fmt: skip
         if t_out >= st.next_status:
@@ -1003,7 +1003,7 @@ class CyclicLoop:
             if tel is not None:
                 pr = self.protocol
                 drives = [{"node": n, "state": pr.state(w), "word": w}
-                          for n, w in self.statuswords.items()]  # fmt: skip
+                          for n, w in self.drive_words.items()]  # fmt: skip
                 tel.update_status(
                     state="running", cycle=cycle, t=t, e_c=e_c, speed=speed,
                     tau=list(sent.tau), deadline_misses=timing.deadline_misses, drives=drives,
@@ -1121,7 +1121,7 @@ class CyclicLoop:
         pr = self.protocol
         self._signals.watch_stop()
         self._start_t = None  # the stop's answers show the drives' state, never a sample
-        before = dict(self.statuswords)
+        before = dict(self.drive_words)
         busy_s = self.s.stop_busy_wait_s
         for step in range(pr.stop_steps):
             self._stop_commands(step)
@@ -1153,7 +1153,7 @@ class CyclicLoop:
                     if fb is None:
                         continue
                     node = d.node_id
-                    self.statuswords[node] = fb.word
+                    self.drive_words[node] = fb.word
                     # A state the stop's first step leaves (CiA 402: anything but OPERATION
                     # ENABLED) shows the drive off the run's torque, whatever it was before.
                     off = pr.stop_done(0, [fb.word])
@@ -1162,7 +1162,7 @@ class CyclicLoop:
                         self._stop_words[node] = fb.word
                 if None in got:
                     break
-                if pr.stop_done(step, list(self.statuswords.values())):
+                if pr.stop_done(step, list(self.drive_words.values())):
                     break
                 self._stop_commands(step)
 

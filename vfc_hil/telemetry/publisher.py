@@ -71,7 +71,7 @@ class StoppedRun(Protocol):
     @property
     def outcome(self) -> str: ...
     @property
-    def statuswords(self) -> Mapping[int, int]: ...
+    def drive_words(self) -> Mapping[int, int]: ...
     @property
     def states(self) -> Mapping[int, str | None]: ...
     @property
@@ -85,9 +85,9 @@ def drives_after_stop(result: StoppedRun, nodes: Iterable[int] = ()) -> list[dic
     result may not name (start-up ends before the loop has their words)."""
     heard = result.heard_after_stop
     out = []
-    for node in dict.fromkeys([*result.statuswords, *nodes]):
+    for node in dict.fromkeys([*result.drive_words, *nodes]):
         if node in heard:
-            state, word = result.states.get(node), result.statuswords.get(node)
+            state, word = result.states.get(node), result.drive_words.get(node)
         else:
             state, word = None, None
         out.append({"node": node, "state": state, "word": word, "answered_stop": node in heard})
