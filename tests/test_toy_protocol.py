@@ -310,3 +310,16 @@ def test_an_installed_protocol_that_does_not_load_is_named(
     assert "ModuleNotFoundError" in err, err
     assert "Traceback" not in err, err
     assert not (tmp_path / "run").exists()
+
+
+def test_a_protocol_named_as_a_section_of_the_service_is_refused(tmp_path: Path) -> None:
+    """Its section would stand where `loop`'s does: a configuration error, not one shadowing
+    the other."""
+    plugin = ToyPlugin(tmp_path / "unused.yaml")
+    plugin.name = "loop"
+    registry.register(plugin)
+    try:
+        with pytest.raises(ConfigError, match="loop: is a section of the service's own"):
+            load_config(None)
+    finally:
+        registry.unregister("loop")

@@ -17,14 +17,6 @@ from .injection import FaultSpec, parse_fault
 from .schema import ArmSection, Config
 
 
-def value_at(cfg: Config, path: str) -> Any:
-    """The value at a dotted key path of the configuration."""
-    value: Any = cfg
-    for key in path.split("."):
-        value = getattr(value, key)
-    return value
-
-
 def _min_eigenvalue(m: Mat2) -> float:
     a, b, _, d = m  # symmetric: checked with the gains
     return 0.5 * (a + d) - math.hypot(0.5 * (a - d), b)

@@ -27,7 +27,7 @@ from .checks import (
 from .constraints import ConfigError, unknown_key
 from .convert import convert
 from .field_section import FieldSources, build_field_config, config_directory, field_keys
-from .schema import Config
+from .schema import Config, with_protocol_sections
 
 RESOURCES = "vfc_hil"  # the package that holds defaults.yaml and configs/
 DEFAULTS_RESOURCE = "defaults.yaml"
@@ -40,10 +40,16 @@ def load_defaults() -> dict[str, Any]:
     text = resources.files(RESOURCES).joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
     data = _load_yaml(text)
     assert isinstance(data, dict)
-    sections = {name: _protocol_defaults(name) for name in registry.names()}
-    items = list(data.items())
-    at = list(data).index("drives") + 1
-    return dict([*items[:at], *((k, v) for k, v in sections.items() if v is not None), *items[at:]])
+    sections: dict[str, Any] = {}
+    for name in registry.names():
+        if name in data:
+            raise ConfigError(
+                f"drive protocol {name!r}", name, "is a section of the service's own: rename it"
+            )
+        section = _protocol_defaults(name)
+        if section is not None:
+            sections[name] = section
+    return with_protocol_sections(data, sections)
 
 
 def _protocol_defaults(name: str) -> dict[str, Any] | None:

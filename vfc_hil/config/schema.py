@@ -400,10 +400,6 @@ class Config:
             raise LookupError(f"the configuration has no {name!r} section of {kind.__name__}")
         return found
 
-    def with_section(self, name: str, section: object) -> Config:
-        """This configuration with protocol `name`'s section replaced."""
-        return dataclasses.replace(self, protocols={**self.protocols, name: section})
-
     @property
     def plant_arm(self) -> ArmParams:
         """The simulated arm: the controller's `arm` with `plant.arm` laid over it."""
@@ -433,11 +429,7 @@ class Config:
         arm = data.pop("arm")
         data.pop("source")
         data.pop("overrides")
-        # Each protocol's section at the top level, where a file gives it, after `drives`.
-        protocols = data.pop("protocols")
-        at = list(data).index("drives") + 1
-        items = list(data.items())
-        data = dict([*items[:at], *protocols.items(), *items[at:]])
+        data = with_protocol_sections(data, data.pop("protocols"))
         for gains in (data["controller"]["inverse_dynamics"], data["controller"]["two_loop"]):
             for key, (a, b, c, d) in gains.items():
                 gains[key] = [[a, b], [c, d]]
@@ -445,6 +437,14 @@ class Config:
         # A run directory stands alone: the spline's points, not the file they came from.
         data["field"]["waypoints_file"] = None
         return {"arm": {"name": arm["name"], "preset": None, **arm["params"]}, **data}
+
+
+def with_protocol_sections(data: Mapping[str, Any], sections: Mapping[str, Any]) -> dict[str, Any]:
+    """`data` with each protocol's section at the top level after `drives`, where a file gives
+    them."""
+    items = list(data.items())
+    at = list(data).index("drives") + 1
+    return dict([*items[:at], *sections.items(), *items[at:]])
 
 
 def _plain(v: Any) -> Any:
