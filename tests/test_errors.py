@@ -14,7 +14,7 @@ from vfc_hil.rundir.atomic import DiskFault
 from vfc_hil.rundir.layout import RunDirError
 from vfc_hil.rundir.mcap import ExportError
 from vfc_hil.runs.figure_data import FigureError
-from vfc_hil.runs.sweep import SweepError
+from vfc_hil.runs.sweep.shared import SweepError
 from vfc_hil.runtime.service import BusError, TelemetryUnavailable
 from vfc_hil.telemetry.session import TelemetryError
 from vfc_hil.view.replay import ReplayError

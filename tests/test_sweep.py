@@ -24,20 +24,18 @@ from vfc_hil.cli.main import main
 from vfc_hil.config import shipped
 from vfc_hil.control.arm import CICESE
 from vfc_hil.rundir.samples import read_samples
-from vfc_hil.runs.sweep import (
+from vfc_hil.runs.sweep.cases import load_suite, make_cases, parse_grid
+from vfc_hil.runs.sweep.progress import Progress
+from vfc_hil.runs.sweep.shared import (
     FIGURES,
     NOT_RUN,
     REFUSED,
     TRUTH_FIGURES,
     CaseResult,
-    Progress,
     SweepError,
-    figures_of_merit,
-    load_suite,
-    make_cases,
-    parse_grid,
-    printed_table,
 )
+from vfc_hil.runs.sweep.table import printed_table
+from vfc_hil.runs.sweep.worker import figures_of_merit
 
 ARM = str(CONFIGS / "arm.yaml")
 SHORT = ("--set", "run.duration_s=2", "--no-figures")
@@ -373,9 +371,9 @@ def test_the_out_check_comes_before_the_scheduler(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from tests.test_telemetry import free_port
-    from vfc_hil.runs import sweep
+    from vfc_hil.runs.sweep import dask
 
-    monkeypatch.setattr(sweep, "SCHEDULER_CONNECT_S", 1.0)
+    monkeypatch.setattr(dask, "SCHEDULER_CONNECT_S", 1.0)
     out = tmp_path / "mine"
     out.mkdir()
     (out / "keep").write_text("my notes\n")
@@ -510,7 +508,8 @@ def test_sigterm_mid_sweep_ends_every_worker_keeps_what_finished_and_exits_130(
 
 
 def test_a_case_simulate_refuses_is_a_failed_row_not_an_earlier_summary(tmp_path: Path) -> None:
-    from vfc_hil.runs.sweep import FAILED, Task, run_case
+    from vfc_hil.runs.sweep.shared import FAILED, Task
+    from vfc_hil.runs.sweep.worker import run_case
 
     run_dir = tmp_path / "case"
     assert main(["simulate", "-c", ARM, *SHORT, "--out", str(run_dir)]) == 0  # an earlier run
@@ -690,9 +689,9 @@ def test_an_unreachable_scheduler_is_one_line_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from tests.test_telemetry import free_port
-    from vfc_hil.runs import sweep
+    from vfc_hil.runs.sweep import dask
 
-    monkeypatch.setattr(sweep, "SCHEDULER_CONNECT_S", 1.0)
+    monkeypatch.setattr(dask, "SCHEDULER_CONNECT_S", 1.0)
 
     out = tmp_path / "sweep"
     argv = ["sweep", "-c", ARM, "--grid", "run.duration_s=1", "--out", str(out),
@@ -725,7 +724,7 @@ def test_configs_shows_and_copies_a_shipped_suite(
 
 
 def test_the_robustness_suite_loads_and_every_case_validates(tmp_path: Path) -> None:
-    from vfc_hil.runs.sweep import plan
+    from vfc_hil.runs.sweep.planning import plan
 
     p = plan(config=None, grid_items=["controller.kind=inverse_dynamics,two_loop"],
              suite_name="robustness", sets=[], out=tmp_path / "out", figures=False)  # fmt: skip

@@ -4,9 +4,9 @@ alone (vfc_hil.cli.main) and never shows a traceback for a user's mistake.
 
 Families, by package: configuration (vfc_hil.config.ConfigError), a run directory
 (rundir.layout.RunDirError, rundir.mcap.ExportError, runs.figure_data.FigureError), telemetry
-(telemetry.session.TelemetryError), a sweep (runs.sweep.SweepError), the view's replay; each a
-`UsageError` (exit 2: nothing moved). The disk (rundir.atomic.DiskFault) and the drives' start-up
-(drives.session.DriveError) are a `FaultError` (exit 3: a safe stop's).
+(telemetry.session.TelemetryError), a sweep (runs.sweep.shared.SweepError), the view's replay;
+each a `UsageError` (exit 2: nothing moved). The disk (rundir.atomic.DiskFault) and the drives'
+start-up (drives.session.DriveError) are a `FaultError` (exit 3: a safe stop's).
 """
 
 from __future__ import annotations

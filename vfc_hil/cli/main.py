@@ -481,15 +481,17 @@ def _duration_set(args: argparse.Namespace) -> list[str]:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ..runs import sweep
+    from ..runs.sweep.dask import check_scheduler
+    from ..runs.sweep.planning import plan as plan_sweep
+    from ..runs.sweep.run import run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: at least 1")
     if args.scheduler is not None and args.workers is not None:
         raise UsageError("--workers: for the local worker processes, not with --scheduler")
     if args.scheduler is not None:
-        sweep.check_scheduler(args.scheduler)
-    plan = sweep.plan(
+        check_scheduler(args.scheduler)
+    plan = plan_sweep(
         config=args.config,
         grid_items=args.grid,
         suite_name=args.suite,
@@ -497,7 +499,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         out=args.out,
         figures=not args.no_figures,
     )
-    whole = sweep.run_sweep(
+    whole = run_sweep(
         plan, workers=args.workers, scheduler=args.scheduler, stdout=sys.stdout,
         stderr=sys.stderr,
     )  # fmt: skip

@@ -1,0 +1,49 @@
+"""The sweep's progress on stderr while its cases run: a bar in place on a terminal, a line per
+case otherwise (a log)."""
+
+from __future__ import annotations
+
+import time
+from typing import TextIO
+
+from .shared import CaseResult
+
+
+class Progress:
+    """On a terminal, one line updated in place; otherwise a line per case as it ends."""
+
+    BAR = 30  # characters of the bar
+
+    def __init__(self, total: int, stream: TextIO) -> None:
+        self.total = total
+        self.stream = stream
+        self.done = 0
+        self.failed = 0
+        self.started = time.monotonic()
+        self.tty = stream.isatty()
+
+    def start(self) -> None:
+        if self.tty:
+            self._draw()
+
+    def case(self, result: CaseResult) -> None:
+        self.done += 1
+        self.failed += result.outcome != "completed"
+        if self.tty:
+            self._draw()
+            return
+        peak = result.figures.get("e_c_peak_ss_m")
+        what = result.outcome + ("" if peak is None else f", peak |e_C| {peak * 1e3:.3g} mm")
+        print(f"sweep: {self.done}/{self.total} {result.name}: {what}", file=self.stream,
+              flush=True)  # fmt: skip
+
+    def _draw(self) -> None:
+        filled = self.BAR * self.done // max(1, self.total)
+        elapsed = time.monotonic() - self.started
+        failed = f", {self.failed} not completed" if self.failed else ""
+        print(f"\rsweep [{'#' * filled}{'.' * (self.BAR - filled)}] {self.done}/{self.total}"
+              f"{failed}, {elapsed:.0f} s", end="", file=self.stream, flush=True)  # fmt: skip
+
+    def end(self) -> None:
+        if self.tty:
+            print(file=self.stream, flush=True)

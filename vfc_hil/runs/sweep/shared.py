@@ -1,0 +1,91 @@
+"""What the sweep's modules share: its error, its files' names, the outcomes it adds, and the
+cases, tasks and results that planning, running and reporting pass on."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+from ...errors import UsageError
+
+SWEEP_SCHEMA: Final = "vfc-hil/sweep/1"
+CSV_FILENAME: Final = "sweep.csv"
+JSON_FILENAME: Final = "sweep.json"
+FIGURE_FILENAME: Final = "sweep.png"
+JSON_TMP_FILENAME: Final = JSON_FILENAME + ".tmp"  # sweep.json while it is written
+# A case's name is its run directory's: no separators, nothing a shell must quote but `,`.
+NAME_RE: Final = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=,-]*$")
+
+# Outcomes of a case besides simulate's own (completed, stopped, interrupted, error).
+REFUSED: Final = "refused"  # the checks before motion refused its task: it was not run
+NOT_RUN: Final = "not run"  # the sweep was interrupted before the case started
+FAILED: Final = "failed"  # simulate could not run it (exit 2: its run directory, say)
+
+# sweep.csv's columns after the name and the varied keys; SI units, empty where absent.
+FIGURES: Final = (
+    "e_c_peak_ss_m",
+    "e_c_rms_ss_m",
+    "settling_time_s",
+    "speed_mean_ss_mps",
+    "speed_std_ss_mps",
+    "tau1_peak_nm",
+    "tau2_peak_nm",
+)
+TRUTH_FIGURES: Final = ("true_e_c_peak_ss_m", "true_speed_std_ss_mps")
+
+
+class SweepError(UsageError):
+    """A mistake in the sweep's command line or suite file: one line, nothing run."""
+
+
+@dataclass(frozen=True)
+class GridAxis:
+    key: str
+    values: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class SuiteCase:
+    name: str
+    sets: tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class Suite:
+    source: str  # the file, or `robustness.yaml (shipped)`
+    base: str | None  # the suite's base configuration, a file path resolved or a shipped name
+    cases: tuple[SuiteCase, ...]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One `simulate`: its name (its run directory under OUT) and its overrides, in order."""
+
+    name: str
+    sets: tuple[tuple[str, Any], ...]
+    label: str  # where its overrides come from, for errors: `--grid`, `suite.yaml case x`
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs for one case (picklable: a process pool's or Dask's)."""
+
+    name: str
+    run_dir: str  # absolute
+    base: str | None  # the configuration the case's overrides are laid over (a file or a name)
+    sets: tuple[str, ...]  # `key.path=value`: the sweep's --set, then the case's own
+    figures: bool = True
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    name: str
+    outcome: str
+    detail: str  # the stop reason, or why it did not run; '' if it completed
+    figures: dict[str, float | None] = field(default_factory=dict)
+    exit_code: int | None = None
+
+
+ResultFn = Callable[[CaseResult], None]
