@@ -1,5 +1,5 @@
 """`vfc-hil`'s parser: every command's options, help and exit codes, worded in one place; the
-commands themselves are vfc_hil.cli.main's."""
+commands themselves are the *_commands modules', dispatched by vfc_hil.cli.main."""
 
 from __future__ import annotations
 
