@@ -17,6 +17,7 @@ SCHEDULER_PREFIX: Final = "tcp://"
 
 
 def check_scheduler(address: str) -> None:
+    """--scheduler's form, checked with the command line: before any case is planned."""
     if not address.startswith(SCHEDULER_PREFIX) or len(address) == len(SCHEDULER_PREFIX):
         raise SweepError(f"--scheduler {address!r}: a Dask scheduler's tcp://HOST:PORT")
 

@@ -54,6 +54,7 @@ def describe(
 
 
 def versions(dask: bool) -> dict[str, str]:
+    """The versions the cases ran with (Dask's too, on a cluster), for sweep.json."""
     found = {"vfc-hil": __version__, "python": platform.python_version(), "numpy": np.__version__}
     if dask:
         for package in ("dask", "distributed"):
@@ -63,6 +64,7 @@ def versions(dask: bool) -> dict[str, str]:
 
 
 def write_json(path: Path, description: Mapping[str, Any]) -> None:
+    """Through sweep.json.tmp: a sweep ended while writing never leaves half a sweep.json."""
     tmp = path.with_name(JSON_TMP_FILENAME)
     tmp.write_text(json.dumps(description, indent=2) + "\n", encoding="utf-8")
     tmp.replace(path)

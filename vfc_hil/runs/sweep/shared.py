@@ -42,18 +42,24 @@ class SweepError(UsageError):
 
 @dataclass(frozen=True)
 class GridAxis:
+    """One --grid KEY=V1,V2,...: the cases are the product of every axis's values."""
+
     key: str
     values: tuple[Any, ...]
 
 
 @dataclass(frozen=True)
 class SuiteCase:
+    """One case of a suite file: its name and its overrides, as the file orders them."""
+
     name: str
     sets: tuple[tuple[str, Any], ...]
 
 
 @dataclass(frozen=True)
 class Suite:
+    """A --suite file, checked: where it came from, its base, its cases."""
+
     source: str  # the file, or `robustness.yaml (shipped)`
     base: str | None  # the suite's base configuration, a file path resolved or a shipped name
     cases: tuple[SuiteCase, ...]
@@ -81,6 +87,8 @@ class Task:
 
 @dataclass(frozen=True)
 class CaseResult:
+    """A case's row in sweep.csv, whether it ran, stopped, failed or never started."""
+
     name: str
     outcome: str
     detail: str  # the stop reason, or why it did not run; '' if it completed

@@ -23,6 +23,7 @@ def _cell(value: Any) -> str:
 
 
 def table_columns(keys: Sequence[str], truth: bool) -> list[str]:
+    """sweep.csv's header; the truth's columns only where a case has the plant's truth."""
     return ["name", *keys, "outcome", *FIGURES, *(TRUTH_FIGURES if truth else ()), "detail"]
 
 
@@ -49,10 +50,12 @@ def table_rows(
 
 
 def has_truth(results: Iterable[CaseResult]) -> bool:
+    """Whether any case has the plant's true figures (its summary's `truth`)."""
     return any("true_e_c_peak_ss_m" in r.figures for r in results)
 
 
 def write_csv(path: Path, columns: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+    """sweep.csv with LF line ends, not the csv module's default CRLF."""
     with path.open("w", encoding="utf-8", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)

@@ -24,6 +24,7 @@ TRUTH_FILENAME: Final = "truth.csv"  # the plant's true state, where `simulate` 
 
 
 def case_task(case: Case, base: str | None, sets: Sequence[str], out: Path, figures: bool) -> Task:
+    """A case's task, its run directory absolute: a worker's working directory may differ."""
     run_dir = (out / case.name).resolve()
     return Task(case.name, str(run_dir), base, (*sets, *case_overrides(case)), figures)
 
