@@ -371,9 +371,9 @@ def test_the_out_check_comes_before_the_scheduler(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from tests.test_telemetry import free_port
-    from vfc_hil.runs.sweep import dask
+    from vfc_hil.runs.sweep import dask_cluster
 
-    monkeypatch.setattr(dask, "SCHEDULER_CONNECT_S", 1.0)
+    monkeypatch.setattr(dask_cluster, "SCHEDULER_CONNECT_S", 1.0)
     out = tmp_path / "mine"
     out.mkdir()
     (out / "keep").write_text("my notes\n")
@@ -689,9 +689,9 @@ def test_an_unreachable_scheduler_is_one_line_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from tests.test_telemetry import free_port
-    from vfc_hil.runs.sweep import dask
+    from vfc_hil.runs.sweep import dask_cluster
 
-    monkeypatch.setattr(dask, "SCHEDULER_CONNECT_S", 1.0)
+    monkeypatch.setattr(dask_cluster, "SCHEDULER_CONNECT_S", 1.0)
 
     out = tmp_path / "sweep"
     argv = ["sweep", "-c", ARM, "--grid", "run.duration_s=1", "--out", str(out),

@@ -22,7 +22,7 @@ def _duration_set(args: argparse.Namespace) -> list[str]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """The options checked, every case planned before any runs, then the sweep run."""
-    from ..runs.sweep.dask import check_scheduler
+    from ..runs.sweep.dask_cluster import check_scheduler
     from ..runs.sweep.planning import plan as plan_sweep
     from ..runs.sweep.run import run_sweep
 

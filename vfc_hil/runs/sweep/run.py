@@ -10,7 +10,7 @@ from typing import TextIO
 
 from ...rundir.summary import counted
 from .cases import varied_keys
-from .dask import connect, run_dask
+from .dask_cluster import connect, run_dask
 from .description import describe, write_json
 from .figure import write_figure
 from .interrupts import Interrupted
