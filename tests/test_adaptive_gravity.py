@@ -1,7 +1,7 @@
 """The adaptive gravity correction beside the adaptive Coulomb law, and configs/arm-robust.yaml.
 
 The figures asserted are those measured with the shipped configuration (docs/model.md, The
-adaptive gravity correction; README, Sweeps and robustness), the plant's friction and mass
+adaptive gravity correction; docs/results.md, Robustness), the plant's friction and mass
 never told to the controller.
 """
 

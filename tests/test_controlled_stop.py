@@ -5,7 +5,7 @@ own state (its tip's true speed, kept by the plant at every SYNC), which keeps i
 the torque goes off: a CICESE joint without a brake falls.
 
 The law alone on the plant, then `vfc-hil run` with the embedded arm, one test per row of the
-README's fault table that calls for category 1, and the ways a controlled stop is cut short.
+docs/faults.md's fault table that calls for category 1, and the ways a controlled stop is cut short.
 """
 
 from __future__ import annotations

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import shlex
 import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+import pytest
 
 from tests.conftest import REPO
 from vfc_hil.config import load_config
@@ -298,3 +301,63 @@ def test_the_values_in_docs_model_are_the_codes() -> None:
             assert cell_value(after[0]) == node, (key, after[0])
         checked.append(key)
     assert len(checked) >= 21  # the tables were found and read: 21 rows today
+
+
+SHELL_BLOCK = re.compile(r"^```sh\n(.*?)^```", re.MULTILINE | re.DOTALL)
+
+
+def readme_commands(text: str) -> list[str]:
+    """The command lines of the README's shell blocks, comments cut, continuations joined."""
+    lines: list[str] = []
+    for block in SHELL_BLOCK.findall(text):
+        pending = ""
+        for raw in block.splitlines():
+            line = pending + re.sub(r"\s+#.*$", "", raw).strip()
+            if line.endswith("\\"):
+                pending = line[:-1].rstrip() + " "
+                continue
+            pending = ""
+            if line and not line.startswith("#"):
+                lines.append(line)
+    return lines
+
+
+def test_readme_commands_are_read_as_a_shell_reads_them() -> None:
+    text = "x\n```sh\nmake run   # all\nvfc-hil a \\\n  --b c  # d\n# only a comment\n```\n"
+    assert readme_commands(text) == ["make run", "vfc-hil a --b c"]
+
+
+def test_every_command_the_readme_shows_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """In a fresh directory, after what `make run` leaves (its two run directories, here from
+    `simulate`: the same files, offline), each `vfc-hil` line of the README exits 0 as it is
+    written, and every other line is a make target or the virtualenv `make` creates."""
+    from vfc_hil.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    for kind in ("inverse_dynamics", "two_loop"):
+        argv = ["simulate", "--config", "arm", "--controller", kind, "--duration", "6",
+                "--no-figures", "--out", f"runs/paper/{kind}"]  # fmt: skip
+        assert main(argv) == 0
+    makefile = (REPO / "Makefile").read_text(encoding="utf-8")
+    targets = set(re.findall(r"^([\w-]+):", makefile, re.MULTILINE))
+    venv = re.search(r"^VENV \?= (\S+)$", makefile, re.MULTILINE)
+    assert venv is not None
+    commands = readme_commands((REPO / "README.md").read_text(encoding="utf-8"))
+    ran = []
+    for line in commands:
+        words = shlex.split(line)
+        if words[0] == "make":
+            assert set(words[1:]) <= targets, line
+        elif words[0] == ".":
+            assert words[1] == f"{venv.group(1)}/bin/activate", line  # python -m venv makes it
+        else:
+            assert words[0] == "vfc-hil", f"the README shows {line!r}: teach this test to run it"
+            try:
+                code = main(words[1:])
+            except SystemExit as exc:  # --help
+                code = exc.code
+            assert code == 0, (line, capsys.readouterr().err)
+            ran.append(line)
+    assert len(ran) >= 4, ran  # the README does show a user the commands after `make run`

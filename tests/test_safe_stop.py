@@ -2,7 +2,7 @@
 failing start-up, a bug, forged and foreign frames, error frames, a stall, a flood, a constant
 feedback lag in real time. Each test asserts the exit code, the one-line reason, the drives'
 final states (the embedded simulated arm's own) and zero torque on the wire after the decision
-(from the CAN log), as each row of the README's fault table promises.
+(from the CAN log), as each row of docs/faults.md's fault table promises.
 
 Lockstep wherever the fault can be placed at an exact cycle (`tests.faulty_bus` hooks the
 service's own sends); real time where the fault is about time.

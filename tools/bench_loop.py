@@ -8,7 +8,7 @@ misses, the CPU used (a cycle: the whole process's, and without the embedded arm
 answers inside the loop's sends: what the service alone costs), the samples the publisher
 dropped, then
 a lockstep run's speed in simulated seconds per wall-clock second. The physical limit beside
-them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (README, Performance).
+them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (docs/performance.md).
 
 Beside each rate, the machine's floor: a bare loop of the same period that only waits for its
 deadlines (the loop's own `wait_until`, same spin, same priority, its own process) for as long,

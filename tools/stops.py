@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The stop of each row of the README's fault table, measured on the simulated arm.
+"""The stop of each row of docs/faults.md's fault table, measured on the simulated arm.
 
 Runs `vfc-hil run --lockstep` with the embedded arm once per row (the end of the run at points
 of the paper's circle, a joint limit on it, one drive's fault with its joint braked, a phase

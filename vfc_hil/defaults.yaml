@@ -271,7 +271,7 @@ limits:                      # every sample is checked before its torque leaves;
                              # torque limits can produce with gravity and friction (CICESE:
                              # about 270 and 1140 rad/s^2; the paper's runs reach 7 and 14)
 
-stop:                        # how a run ends (README, "Stops"). Where the feedback is still
+stop:                        # how a run ends (docs/faults.md). Where the feedback is still
                              # trusted (the end of the run, a signal, a remote stop, a limit
                              # breached by a plausible sample, a timing fault), IEC 60204-1
                              # category 1: the loop goes on cycling, brings the arm to rest

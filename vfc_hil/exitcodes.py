@@ -1,4 +1,4 @@
-"""The exit codes of `vfc-hil` and `firmware-sim`, documented in the README."""
+"""The exit codes of `vfc-hil` and `firmware-sim`, documented in docs/commands.md."""
 
 from typing import Final
 

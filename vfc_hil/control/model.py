@@ -1,7 +1,7 @@
 """The controller's model of the arm: kinematics h, J, Jdot and dynamics M, C, g, friction.
 
 Plain floats on closed-form 2x2 expressions: one controller step must cost microseconds, and
-numpy's per-call overhead on 2x2 arrays is larger than the arithmetic (README, How it is built).
+numpy's per-call overhead on 2x2 arrays is larger than the arithmetic (docs/architecture.md).
 Matrices are row-major 4-tuples ``(a11, a12, a21, a22)``; vectors are 2-tuples.
 The general pseudo-inverse for m <= n lives in `pinv` for code written beyond two joints.
 """

@@ -9,7 +9,7 @@ What python-can's `virtual` interface does not have, and the embedded simulated 
 bus can hand its frames to a handler (`set_handler`) that runs inside the sender's `send`, on
 the sender's thread, instead of queueing them for `recv`. Real drives answer a SYNC within
 microseconds; a receive thread in the same process costs two to four wake-ups and GIL hand-overs
-a cycle (README, Performance). With the handler, a SYNC's answers are waiting when `send`
+a cycle (docs/performance.md). With the handler, a SYNC's answers are waiting when `send`
 returns.
 
 A frame reaches the buses that queue their frames first, in the order they joined, then the

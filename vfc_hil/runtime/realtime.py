@@ -2,7 +2,7 @@
 collector.
 
 Each refusal is a warning, not an error: without an rtprio or memlock limit the loop still
-runs, with more deadline misses on a busy machine (README, Performance). Each warning says how
+runs, with more deadline misses on a busy machine (docs/performance.md). Each warning says how
 to get the setting without running as root (docs/realtime.md). What was in force, and what the
 kernel can do, go into summary.json, so that a run's timing can be read against them.
 """

@@ -217,7 +217,7 @@ def _embedded_arm(cfg: Config, lockstep: bool) -> Iterator[Any]:
     clock: Clock = "lockstep" if lockstep else "realtime"
     bus = open_bus(cfg)
     # On our in-process bus the arm answers inside the sender's send; on python-can's virtual
-    # bus it has a receive thread (slower: README, Performance).
+    # bus it has a receive thread (slower: docs/performance.md).
     arm = simulated_arm(cfg.drives.protocol, cfg.source)(
         cfg, bus, clock, inline=isinstance(bus, InProcessBus)
     )

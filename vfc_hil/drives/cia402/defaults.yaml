@@ -1,8 +1,8 @@
 # The defaults of the cia402 section of vfc-hil's configuration, laid under a config file's own
-# keys as vfc_hil/defaults.yaml's are (README, "Configuration").
+# keys as vfc_hil/defaults.yaml's are (docs/configuration.md).
 
 cia402:                      # drives.protocol: cia402. Servo drives in cyclic synchronous torque
-                             # mode, started and stopped over SDO and NMT (README, "The CAN side")
+                             # mode, started and stopped over SDO and NMT (docs/can.md)
   rated_torque_nm: [50, 5]   # 0x6076: torques travel in per mille of it (0.05 and 0.005 N m steps)
   heartbeat_period_ms: 100   # 0x1017 written into each drive
   sdo_timeout_s: 0.5         # one SDO transfer

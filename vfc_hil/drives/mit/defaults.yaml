@@ -1,11 +1,11 @@
 # The defaults of the mit section of vfc-hil's configuration, laid under a config file's own
-# keys as vfc_hil/defaults.yaml's are (README, "Configuration").
+# keys as vfc_hil/defaults.yaml's are (docs/configuration.md).
 
 mit:                         # drives.protocol: mit. MIT mini-cheetah actuators (Ben Katz's
                              # motorcontrol firmware, CubeMars AK in MIT mode) in pure torque
                              # control: each cycle starts with a command to each actuator (kp =
                              # kd = 0, the torque as feed-forward), answered by its reply on the
-                             # master's id 0 (position, velocity, torque), README "MIT
+                             # master's id 0 (position, velocity, torque), docs/mit.md "MIT
                              # mini-cheetah protocol"
   preset: [ak80_9, ak80_9]   # each joint's actuator model, for its ranges: mini_cheetah | ak80_9 |
                              # ak10_9 | ak70_10 (vfc_hil/drives/mit/codec.py PRESETS, with sources)

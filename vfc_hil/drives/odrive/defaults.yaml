@@ -1,5 +1,5 @@
 # The defaults of the odrive section of vfc-hil's configuration, laid under a config file's own
-# keys as vfc_hil/defaults.yaml's are (README, "Configuration").
+# keys as vfc_hil/defaults.yaml's are (docs/configuration.md).
 
 odrive:                      # drives.protocol: odrive. An axis in torque control, input mode
                              # passthrough, is sent its motor torque in N m (Set_Input_Torque,

@@ -13,7 +13,7 @@ import numpy as np
 from .shared import Case, CaseResult
 
 # sweep.png's target line: the worst case of peak |e_C| a friction compensation must stay under
-# over configs/robustness.yaml (README, Sweeps and robustness).
+# over configs/robustness.yaml (docs/results.md).
 TARGET_PEAK_M: Final = 0.5e-3
 BAR_INCH: Final = 0.25  # sweep.png: the width of one bar and its share of the gap
 NAME_INCH: Final = 0.07  # sweep.png: the height a character of a slanted case name takes
