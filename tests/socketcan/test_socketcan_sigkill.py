@@ -44,10 +44,12 @@ CHUNK_ROWS: Final = 100  # samples.csv is flushed every this many rows: 0.25 s a
 CHUNKS_BEFORE_KILL: Final = 2
 # Syscalls in user-mode Linux are slow (about 1 ms a cross-process cycle) and its one CPU runs
 # both processes: the run must not stop on a late cycle, nor on a stall of UML under the stall
-# watchdog's default bound. It is killed long before 30 s.
+# watchdog's default bound, nor on a master heartbeat that UML's CPU, on a loaded host, held
+# past the drives' default 200 ms (EMCY 0x8130 before the kill). It is killed long before 30 s.
 SERVICE_SETTINGS: Final = (
     "loop.max_missed_cycles=1000",
     "loop.stall_timeout_s=2",
+    "cia402.master.drive_consumer_timeout_ms=1000",
     f"run.log_chunk_rows={CHUNK_ROWS}",
 )
 RUN_DURATION_S: Final = 30
