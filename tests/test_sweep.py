@@ -34,7 +34,7 @@ from vfc_hil.runs.sweep.shared import (
     CaseResult,
     SweepError,
 )
-from vfc_hil.runs.sweep.table import printed_table
+from vfc_hil.runs.sweep.table import TABLE_WIDTH, printed_table
 from vfc_hil.runs.sweep.worker import figures_of_merit
 
 ARM = str(CONFIGS / "arm.yaml")
@@ -568,11 +568,69 @@ def test_the_truth_columns_come_from_the_summarys_truth(tmp_path: Path) -> None:
     assert figures["true_speed_std_ss_mps"] == 0.0
     cases = make_cases(None, parse_grid(["controller.kind=two_loop"]))
     results = {cases[0].name: CaseResult(cases[0].name, "completed", "", figures)}
-    table = printed_table(cases, results, truth=True)
-    head, row = table.splitlines()
-    assert head.split("  ")[-2:] == ["true peak mm", "true std mm/s"]
-    assert row.split()[-2:] == ["0.5", "0"]
-    assert row.split()[:3] == ["kind=two_loop", "two_loop", "completed"]
+    assert printed_table(cases, results, truth=True).splitlines() == [
+        "case           outcome    peak mm  rms mm  true peak  std mm/s  tau1/2 Nm",
+        "kind=two_loop  completed  1        0.2     0.5        100       40/4",
+    ]
+
+
+# Figures as the robustness suite gives them (README), and the widest a figure prints: 3
+# significant digits with an exponent, a torque pair of them.
+TYPICAL: dict[str, float | None] = {
+    "e_c_peak_ss_m": 6.94e-3, "e_c_rms_ss_m": 1.16e-3, "speed_std_ss_mps": 18.08e-3,
+    "tau1_peak_nm": 45.6, "tau2_peak_nm": 5.67, "true_e_c_peak_ss_m": 6.53e-3,
+}  # fmt: skip
+WIDEST: dict[str, float | None] = {name: 1.23456e3 for name in (*FIGURES, *TRUTH_FIGURES)}
+
+
+def _table_of(cases: Any, figures: dict[str, float | None]) -> list[str]:
+    """The printed table of these cases, every other one interrupted (the widest outcome)."""
+    results = {
+        c.name: CaseResult(c.name, "interrupted", "") if i % 2 else CaseResult(
+            c.name, "completed", "", figures)
+        for i, c in enumerate(cases)
+    }  # fmt: skip
+    return printed_table(cases, results, truth=True).splitlines()
+
+
+@pytest.mark.parametrize("suite", shipped.suite_names())
+def test_the_printed_table_of_a_shipped_suite_and_a_grid_fits_100_columns(suite: str) -> None:
+    cases = make_cases(load_suite(suite), parse_grid(["controller.kind=inverse_dynamics,two_loop"]))
+    lines = _table_of(cases, TYPICAL)
+    assert max(map(len, lines)) <= TABLE_WIDTH
+    assert len(lines) == 1 + len(cases)  # a line per case: no name needed a line of its own
+    assert [line.split()[0] for line in lines[1:]] == [c.name for c in cases]
+    assert lines[1].split()[1:] == ["completed", "6.94", "1.16", "6.53", "18.1", "45.6/5.67"]
+    assert lines[2].split()[1:] == ["interrupted"]
+    # The widest figures leave less room for the names: the longer ones get a line of their own.
+    lines = _table_of(cases, WIDEST)
+    assert max(map(len, lines)) <= TABLE_WIDTH
+    assert [line.split()[0] for line in lines[1:] if not line.startswith(" ")] == [
+        c.name for c in cases
+    ]  # each whole, in order
+    assert lines[1:4] == [
+        "nominal,kind=inverse_dynamics",
+        " " * 29 + "completed    1.23e+06  1.23e+06  1.23e+06   1.23e+06  1.23e+03/1.23e+03",
+        "nominal,kind=two_loop        interrupted",
+    ]
+
+
+def test_the_printed_table_of_a_grid_with_long_names_fits_100_columns() -> None:
+    grid = parse_grid(["controller.kind=inverse_dynamics,two_loop",
+                       "plant.encoder_counts_per_rev=[64000,40960],[1024000,655360]"])  # fmt: skip
+    figures = ("completed    6.94     1.16    6.53       18.1      45.6/5.67",
+               "interrupted")  # fmt: skip
+    assert _table_of(make_cases(None, grid), TYPICAL) == [
+        "case" + " " * 36 + "outcome      peak mm  rms mm  true peak  std mm/s  tau1/2 Nm",
+        "kind=inverse_dynamics,encoder_counts_per_rev=64000x40960",
+        " " * 40 + figures[0],
+        "kind=inverse_dynamics,encoder_counts_per_rev=1024000x655360",
+        " " * 40 + figures[1],
+        "kind=two_loop,encoder_counts_per_rev=64000x40960",
+        " " * 40 + figures[0],
+        "kind=two_loop,encoder_counts_per_rev=1024000x655360",
+        " " * 40 + figures[1],
+    ]
 
 
 # --- Dask ----------------------------------------------------------------------------------

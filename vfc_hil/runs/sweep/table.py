@@ -1,5 +1,5 @@
-"""sweep.csv and the table printed at the end: a row per case, its varied keys as it sets
-them, its outcome and its figures of merit."""
+"""sweep.csv (a row per case: its varied keys as it sets them, its outcome, its figures of
+merit) and the table printed at the end (the figures a case is judged by, in 100 columns)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,14 @@ import csv
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
-from .cases import short_keys, varied_keys
+from .cases import varied_keys
 from .shared import FIGURES, TRUTH_FIGURES, Case, CaseResult
+
+# The printed table fits a terminal this wide, a common editor's and terminal's width.
+TABLE_WIDTH: Final = 100
+GAP: Final = "  "  # between the printed table's columns
 
 
 def _cell(value: Any) -> str:
@@ -70,29 +74,34 @@ def _num(v: float | None, digits: int = 3) -> str:
     return "" if v is None else f"{v:.{digits}g}"
 
 
+def _pair(a: float | None, b: float | None) -> str:
+    """Two joints' figures in one cell, `45.6/5.67`, as the README's tables pair them."""
+    return "" if a is None and b is None else f"{_num(a)}/{_num(b)}"
+
+
 def printed_table(cases: Sequence[Case], results: Mapping[str, CaseResult], truth: bool) -> str:
-    """The table for a person: millimetres, and the varied keys' values."""
-    keys = varied_keys(cases)
-    short = short_keys(keys)
-    head = ["case", *(short[k] for k in keys), "outcome", "peak mm", "rms mm", "settle s",
-            "v mm/s", "std mm/s", "tau1 Nm", "tau2 Nm"]  # fmt: skip
-    if truth:
-        head += ["true peak mm", "true std mm/s"]
-    lines = [head]
+    """The table for a person, at most TABLE_WIDTH wide: each case's outcome and the figures it
+    is judged by (sweep.csv keeps every key and figure). A name longer than the room the
+    figures leave is a line of its own, its figures on the next, so that no name is cut."""
+    head = ["case", "outcome", "peak mm", "rms mm", *(["true peak"] if truth else []),
+            "std mm/s", "tau1/2 Nm"]  # fmt: skip
+    rows = [head]
     for case in cases:
-        sets = dict(case.sets)
         r = results[case.name]
         f = r.figures
-        line = [case.name, *(_cell(sets.get(k)) for k in keys), r.outcome,
-                _mm(f.get("e_c_peak_ss_m")), _mm(f.get("e_c_rms_ss_m")),
-                _num(f.get("settling_time_s")), _mm(f.get("speed_mean_ss_mps")),
-                _mm(f.get("speed_std_ss_mps")), _num(f.get("tau1_peak_nm")),
-                _num(f.get("tau2_peak_nm"))]  # fmt: skip
-        if truth:
-            line += [_mm(f.get("true_e_c_peak_ss_m")), _mm(f.get("true_speed_std_ss_mps"))]
-        lines.append(line)
-    widths = [max(len(row[i]) for row in lines) for i in range(len(head))]
-    return "\n".join(
-        "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
-        for row in lines
-    )
+        rows.append(
+            [case.name, r.outcome, _mm(f.get("e_c_peak_ss_m")), _mm(f.get("e_c_rms_ss_m")),
+             *([_mm(f.get("true_e_c_peak_ss_m"))] if truth else []),
+             _mm(f.get("speed_std_ss_mps")), _pair(f.get("tau1_peak_nm"), f.get("tau2_peak_nm"))]
+        )  # fmt: skip
+    widths = [max(len(row[i]) for row in rows) for i in range(1, len(head))]
+    room = TABLE_WIDTH - sum(len(GAP) + w for w in widths)
+    name_width = max(len(head[0]), min(room, max(len(row[0]) for row in rows)))
+    lines = []
+    for name, *cells in rows:
+        if len(name) > name_width:
+            lines.append(name)
+            name = ""
+        padded = [name.ljust(name_width), *(c.ljust(w) for c, w in zip(cells, widths, strict=True))]
+        lines.append(GAP.join(padded).rstrip())
+    return "\n".join(lines)
