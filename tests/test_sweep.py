@@ -549,6 +549,20 @@ def test_progress_is_a_line_in_place_on_a_terminal_and_lines_otherwise() -> None
     assert ", 1 not completed, " in frames[-1]
     assert tty.getvalue().endswith("\n")
     assert tty.getvalue().count("\n") == 1
+    # A line said meanwhile (a worker lost) takes the bar's line, and the bar is drawn under it.
+    tty = Tty()
+    progress = Progress(2, tty)
+    progress.say("sweep: before")
+    progress.start()
+    progress.say("sweep: worker lost")
+    progress.end()
+    progress.say("sweep: after")
+    said = tty.getvalue().split("\r")
+    assert said[0] == "sweep: before\n"
+    assert said[1].startswith("sweep [" + "." * Progress.BAR + "] 0/2, ")
+    assert said[2] == "sweep: worker lost\x1b[K\n"
+    assert said[3].startswith("sweep [" + "." * Progress.BAR + "] 0/2, ")
+    assert said[3].endswith(" s\nsweep: after\n")
 
 
 def test_the_truth_columns_come_from_the_summarys_truth(tmp_path: Path) -> None:
@@ -760,6 +774,153 @@ def test_an_unreachable_scheduler_is_one_line_exit_2(
     assert "cannot connect" in err
     assert err.count("\n") == 1
     assert not out.exists()
+
+
+def _dask_versions(monkeypatch: pytest.MonkeyPatch, change: Any) -> None:
+    """Client.get_versions as Dask answers it, then changed by `change(versions)`."""
+    from distributed import Client
+
+    original = Client.get_versions
+
+    def changed(self: Any, *args: Any, **kwargs: Any) -> Any:
+        versions = original(self, *args, **kwargs)
+        change(versions)
+        return versions
+
+    monkeypatch.setattr(Client, "get_versions", changed)
+
+
+def test_the_cluster_is_said_before_the_cases_and_its_versions_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from distributed import Client, LocalCluster
+
+    from vfc_hil import __version__
+
+    cluster = client = None
+    try:
+        cluster = LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=1,
+                               processes=True, dashboard_address="127.0.0.1:0")  # fmt: skip
+        client = Client(cluster.scheduler_address)
+        address = cluster.scheduler_address
+        info = client.scheduler_info()
+        (worker,) = info["workers"]
+        dashboard = f"http://127.0.0.1:{info['services']['dashboard']}/status"
+        argv = ["sweep", "-c", ARM, "--grid", "run.duration_s=0.25", "--no-figures",
+                "--scheduler", address]  # fmt: skip
+
+        # A worker with another vfc-hil would run other code than this one's: refused.
+        def other_vfc_hil(versions: Any) -> None:
+            versions["workers"][worker]["packages"]["vfc-hil"] = "0.0.1"
+
+        _dask_versions(monkeypatch, other_vfc_hil)
+        out = tmp_path / "refused"
+        assert main([*argv, "--out", str(out)]) == 2
+        assert capsys.readouterr().err == (
+            f"vfc-hil: error: --scheduler {address}: vfc-hil {__version__} here, but 0.0.1 on "
+            f"{worker}: the workers run the cases with theirs and the scheduler unpickles them: "
+            "install this one on the scheduler and every worker\n"
+        )
+        assert not out.exists()
+
+        # Another numpy is a warning, and the sweep runs; a scheduler with bokeh has a dashboard.
+        def other_numpy(versions: Any) -> None:
+            versions["workers"][worker]["packages"]["numpy"] = "1.26.4"
+            versions["scheduler"]["packages"]["bokeh"] = "3.8.0"
+
+        monkeypatch.undo()
+        _dask_versions(monkeypatch, other_numpy)
+        out = tmp_path / "warned"
+        assert main([*argv, "--out", str(out)]) == 0
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        f"sweep: on the Dask scheduler {address}",
+        f"sweep: its dashboard: {dashboard}",
+        f"sweep: 1 worker, 1 thread: {worker} (0)",
+        f"vfc-hil: warning: --scheduler {address}: versions differ from this client's: numpy "
+        f"{np.__version__} here, 1.26.4 on {worker}: the sweep runs, but a case may not give "
+        "there what it gives here",
+        "sweep: 1/1 duration_s=0.25: completed",
+    ]
+    assert [r["outcome"] for r in _csv(out / "sweep.csv")] == ["completed"]
+
+
+def test_the_cluster_lines_name_the_workers_in_one_line_and_say_when_there_are_none() -> None:
+    from vfc_hil.runs.sweep.cluster_info import WORKERS_NAMED, cluster_lines
+
+    assert cluster_lines("tcp://10.0.0.1:8786", None, {}) == [
+        "sweep: on the Dask scheduler tcp://10.0.0.1:8786",
+        "vfc-hil: warning: the scheduler has no workers yet: the cases wait until one joins "
+        "(Ctrl-C ends the sweep)",
+    ]
+    many = {f"tcp://10.0.0.{i + 10}:9000": {"name": f"tcp://10.0.0.{i + 10}:9000", "nthreads": 4}
+            for i in range(WORKERS_NAMED + 3)}  # fmt: skip
+    lines = cluster_lines("tcp://10.0.0.1:8786", "http://10.0.0.1:8787/status", many)
+    named = ", ".join(sorted(many)[:WORKERS_NAMED])
+    assert lines[1:] == [
+        "sweep: its dashboard: http://10.0.0.1:8787/status",
+        f"sweep: 11 workers, 44 threads: {named} and 3 more",
+    ]
+
+
+def _packages(**changed: str | None) -> dict[str, Any]:
+    here = {"python": "3.11.7.final.0", "numpy": "2.4.6", "vfc-hil": "0.1.0", "dask": "2026.11.0",
+            "distributed": "2026.11.0", "msgpack": "1.2.4", "cloudpickle": "3.1.3",
+            "tornado": "6.6.2", "toolz": "1.2.0", "pandas": "3.1.2"}  # fmt: skip
+    return {"host": {}, "packages": {**here, **changed}}
+
+
+@pytest.mark.parametrize(
+    ("scheduler", "workers", "error", "warning"),
+    [
+        ({}, {}, None, None),
+        ({"pandas": None, "numpy": "1.26.4"}, {"pandas": "2.0.0"}, None, None),  # not used here
+        ({"vfc-hil": None}, {}, "vfc-hil 0.1.0 here, but none on the scheduler: the workers "
+         "run the cases with theirs and the scheduler unpickles them: install this one on the "
+         "scheduler and every worker", None),
+        ({"vfc-hil": "0.2.0"}, {}, None, "versions differ from this client's: vfc-hil 0.1.0 "
+         "here, 0.2.0 on the scheduler: the sweep runs, but a case may not give there what it "
+         "gives here"),
+        ({"distributed": "2026.10.0"}, {"python": "3.12.1.final.0"}, None,
+         "versions differ from this client's: python 3.11.7 here, 3.12.1 on tcp://a, tcp://b; "
+         "distributed 2026.11.0 here, 2026.10.0 on the scheduler: the sweep runs, but a case "
+         "may not give there what it gives here"),
+    ],
+)  # fmt: skip
+def test_the_versions_that_matter_are_compared(
+    scheduler: dict[str, str | None],
+    workers: dict[str, str | None],
+    error: str | None,
+    warning: str | None,
+) -> None:
+    from vfc_hil.runs.sweep.cluster_versions import compare_versions
+
+    versions = {
+        "client": _packages(),
+        "scheduler": _packages(**scheduler),
+        "workers": {"tcp://b": _packages(**workers), "tcp://a": _packages(**workers)},
+    }
+    assert compare_versions(versions) == (error, warning)
+
+
+def test_a_worker_missing_vfc_hil_is_named_with_its_version() -> None:
+    from vfc_hil.runs.sweep.cluster_versions import compare_versions
+
+    versions = {
+        "client": _packages(),
+        "scheduler": _packages(),
+        "workers": {"tcp://a": _packages(**{"vfc-hil": None}), "tcp://b": _packages(),
+                    "tcp://c": _packages(**{"vfc-hil": "0.0.9"})},
+    }  # fmt: skip
+    error, warning = compare_versions(versions)
+    assert error is not None
+    assert error.startswith("vfc-hil 0.1.0 here, but none on tcp://a; 0.0.9 on tcp://c: ")
+    assert warning is None
 
 
 # --- the shipped suite -----------------------------------------------------------------------

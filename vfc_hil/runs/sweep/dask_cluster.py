@@ -3,10 +3,14 @@ imported here alone, and only for a sweep that asks for it."""
 
 from __future__ import annotations
 
+import importlib
 import os
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from typing import Any, Final
 
+from .cluster_info import cluster_lines
+from .cluster_versions import CASES_PACKAGE, compare_versions
 from .interrupts import Interrupted, sigterm_interrupts
 from .shared import CaseResult, ResultFn, SweepError, Task
 from .worker import one_line, run_case
@@ -14,6 +18,20 @@ from .worker import one_line, run_case
 # Connecting to a Dask scheduler that does not answer gives up after this long.
 SCHEDULER_CONNECT_S: Final = 10.0
 SCHEDULER_PREFIX: Final = "tcp://"
+# The package Dask's dashboard needs: a scheduler without it serves no dashboard page.
+DASHBOARD_PACKAGE: Final = "bokeh"
+
+SayFn = Callable[[str], None]
+
+
+def _distributed() -> Any:
+    """Dask distributed, an optional dependency whose API is untyped: used through Any."""
+    try:
+        return importlib.import_module("distributed")
+    except ImportError:
+        raise SweepError(
+            "--scheduler needs Dask distributed: pip install 'vfc-hil[sweep-dask]'"
+        ) from None
 
 
 def check_scheduler(address: str) -> None:
@@ -23,28 +41,45 @@ def check_scheduler(address: str) -> None:
 
 
 def connect(address: str) -> Any:
-    """A Dask distributed Client of the scheduler at `address`, before anything is written."""
-    import importlib
-
-    try:  # an optional dependency, its API untyped: used through Any
-        distributed: Any = importlib.import_module("distributed")
-    except ImportError:
-        raise SweepError(
-            "--scheduler needs Dask distributed: pip install 'vfc-hil[sweep-dask]'"
-        ) from None
+    """A Dask distributed Client of the scheduler at `address`, before anything is written;
+    Dask's warning table of versions that differ is left to `introduce`, which says it in a
+    line."""
+    distributed = _distributed()
+    mismatch = importlib.import_module("distributed.versions").VersionMismatchWarning
     try:
-        return distributed.Client(address, timeout=SCHEDULER_CONNECT_S)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", mismatch)
+            return distributed.Client(address, timeout=SCHEDULER_CONNECT_S)
     except (OSError, TimeoutError) as exc:
         raise SweepError(f"--scheduler {address}: cannot connect: {exc}") from None
+
+
+def introduce(client: Any, address: str, say: SayFn) -> dict[str, Any]:
+    """Say where the cases will run (the scheduler, its dashboard, the workers) and compare the
+    versions there with this client's: a SweepError if the cases cannot run right, a warning
+    line if they may differ. The workers' names by address."""
+    info = client.scheduler_info()
+    workers = info.get("workers") or {}
+    versions = client.get_versions(packages=[CASES_PACKAGE, DASHBOARD_PACKAGE])
+    error, warning = compare_versions(versions)
+    if error is not None:
+        raise SweepError(f"--scheduler {address}: {error}")
+    scheduler_packages = (versions.get("scheduler") or {}).get("packages") or {}
+    has_dashboard = "dashboard" in (info.get("services") or {}) and (
+        scheduler_packages.get(DASHBOARD_PACKAGE) is not None
+    )
+    for line in cluster_lines(address, client.dashboard_link if has_dashboard else None, workers):
+        say(line)
+    if warning is not None:
+        say(f"vfc-hil: warning: --scheduler {address}: {warning}")
+    return {a: w.get("name") for a, w in workers.items()}
 
 
 def run_dask(client: Any, tasks: Sequence[Task], on_result: ResultFn) -> None:
     """The same tasks on a Dask distributed cluster (`run_case` on its workers, each once),
     results as they complete; Ctrl-C or SIGTERM cancels them and raises Interrupted. The
     client is closed at the end."""
-    import importlib
-
-    completed: Any = importlib.import_module("distributed").as_completed
+    completed = _distributed().as_completed
     done: set[str] = set()
     try:
         with sigterm_interrupts():

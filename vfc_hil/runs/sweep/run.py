@@ -10,7 +10,7 @@ from typing import TextIO
 
 from ...rundir.summary import counted
 from .cases import varied_keys
-from .dask_cluster import connect, run_dask
+from .dask_cluster import connect, introduce, run_dask
 from .description import describe, write_json
 from .figure import write_figure
 from .interrupts import Interrupted
@@ -33,10 +33,10 @@ def run_sweep(
     """Run the plan's tasks, then write the sweep's files; False if it was interrupted."""
     results: dict[str, CaseResult] = dict(p.refused)
     progress = Progress(len(p.cases), stderr)
-    for refused in p.refused.values():
-        progress.case(refused)
     client = connect(scheduler) if scheduler is not None and p.tasks else None
     try:
+        if client is not None and scheduler is not None:
+            introduce(client, scheduler, progress.say)
         replace_earlier_sweep(p.out)  # after the scheduler answers: a sweep that cannot run
         p.out.mkdir(parents=True, exist_ok=True)  # removes nothing
     except SweepError:
@@ -55,6 +55,8 @@ def run_sweep(
     started = time.monotonic()
     interrupted = False
     progress.start()
+    for refused in p.refused.values():
+        progress.case(refused)
     try:
         if client is not None:
             run_dask(client, p.tasks, on_result)
