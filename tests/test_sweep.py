@@ -850,8 +850,97 @@ def test_the_cluster_is_said_before_the_cases_and_its_versions_checked(
     assert [r["outcome"] for r in _csv(out / "sweep.csv")] == ["completed"]
 
 
+def test_a_worker_killed_mid_sweep_is_said_and_its_case_run_again_gives_the_same_run(
+    tmp_path: Path,
+) -> None:
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "sweep"
+    long_case = "duration_s=60"  # some seconds of wall time: running when its worker is killed
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    cluster = client = proc = None
+    workers: list[subprocess.Popen[bytes]] = []
+    try:
+        cluster = LocalCluster(host="127.0.0.1", n_workers=0, processes=True,
+                               dashboard_address="127.0.0.1:0")  # fmt: skip
+        address = cluster.scheduler_address
+        for name in ("w0", "w1"):  # processes of our own, no nanny to start them again
+            log = (tmp_path / f"{name}.log").open("wb")
+            workers.append(subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--name", name,
+                 "--no-nanny", "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard",
+                 "--local-directory", str(tmp_path / name)],
+                stdout=log, stderr=log, env=env))  # fmt: skip
+            log.close()
+        client = Client(address)
+        client.wait_for_workers(2, timeout=60)
+        pids = client.run(os.getpid)
+        assert sorted(pids.values()) == sorted(w.pid for w in workers)
+        names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+        argv = [sys.executable, "-m", "vfc_hil", "sweep", "-c", ARM, "--out", str(out),
+                "--grid", "run.duration_s=0.5,60", "--scheduler", address,
+                "--no-figures"]  # fmt: skip
+        proc = subprocess.Popen(
+            argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
+        assert proc.stderr is not None
+        said = lines_until(proc.stderr, lambda line: "sweep: 1/2 " in line, 120)
+        deadline = time.monotonic() + 60
+        while not (out / long_case / "samples.csv").exists():  # under way: begun, not ended
+            assert time.monotonic() < deadline
+            assert proc.poll() is None
+            time.sleep(0.05)
+        (victim,) = [w for w, keys in client.processing().items() if keys]
+        os.kill(pids[victim], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        if client is not None:
+            client.close()
+        for worker in workers:
+            worker.terminate()
+        for worker in workers:
+            try:
+                worker.wait(10)
+            except subprocess.TimeoutExpired:
+                worker.kill()
+                worker.wait(10)
+        if cluster is not None:
+            cluster.close()
+    assert proc.returncode == 0, stderr
+    labels = ", ".join(f"{a} ({n})" for a, n in sorted(names.items()))
+    assert said == [
+        f"sweep: on the Dask scheduler {address}\n",  # no bokeh here: no dashboard
+        f"sweep: 2 workers, 2 threads: {labels}\n",
+        "sweep: 1/2 duration_s=0.5: completed\n",
+    ]
+    assert stderr.splitlines()[0] == (
+        f"sweep: worker {victim} ({names[victim]}) lost, holding {long_case}: Dask gives it to "
+        "the other workers"
+    )
+    assert stderr.splitlines()[1].startswith(f"sweep: 2/2 {long_case}: completed, peak |e_C| ")
+    assert stdout.splitlines()[-2] == (
+        "sweep: run again from the start after a lost worker (simulate is deterministic: the "
+        f"same files): {long_case}"
+    )
+    assert [r["outcome"] for r in _csv(out / "sweep.csv")] == ["completed", "completed"]
+    # The case run again is the run one simulate gives: the killed attempt's files replaced.
+    direct = tmp_path / "direct"
+    assert main(["simulate", "-c", ARM, "--set", "run.duration_s=60", "--no-figures",
+                 "--out", str(direct)]) == 0  # fmt: skip
+    assert (out / long_case / "samples.csv").read_bytes() == (direct / "samples.csv").read_bytes()
+    assert _without(_summary(out / long_case), INVOCATION_KEYS) == _without(
+        _summary(direct), INVOCATION_KEYS
+    )
+    assert sorted(p.name for p in (out / long_case).iterdir()) == sorted(
+        p.name for p in direct.iterdir()
+    )
+
+
 def test_the_cluster_lines_name_the_workers_in_one_line_and_say_when_there_are_none() -> None:
-    from vfc_hil.runs.sweep.cluster_info import WORKERS_NAMED, cluster_lines
+    from vfc_hil.runs.sweep.cluster_info import NAMES_LISTED, cluster_lines
 
     assert cluster_lines("tcp://10.0.0.1:8786", None, {}) == [
         "sweep: on the Dask scheduler tcp://10.0.0.1:8786",
@@ -859,9 +948,9 @@ def test_the_cluster_lines_name_the_workers_in_one_line_and_say_when_there_are_n
         "(Ctrl-C ends the sweep)",
     ]
     many = {f"tcp://10.0.0.{i + 10}:9000": {"name": f"tcp://10.0.0.{i + 10}:9000", "nthreads": 4}
-            for i in range(WORKERS_NAMED + 3)}  # fmt: skip
+            for i in range(NAMES_LISTED + 3)}  # fmt: skip
     lines = cluster_lines("tcp://10.0.0.1:8786", "http://10.0.0.1:8787/status", many)
-    named = ", ".join(sorted(many)[:WORKERS_NAMED])
+    named = ", ".join(sorted(many)[:NAMES_LISTED])
     assert lines[1:] == [
         "sweep: its dashboard: http://10.0.0.1:8787/status",
         f"sweep: 11 workers, 44 threads: {named} and 3 more",
@@ -921,6 +1010,39 @@ def test_a_worker_missing_vfc_hil_is_named_with_its_version() -> None:
     assert error is not None
     assert error.startswith("vfc-hil 0.1.0 here, but none on tcp://a; 0.0.9 on tcp://c: ")
     assert warning is None
+
+
+def test_a_lost_worker_is_said_with_the_cases_it_held_and_those_run_again_at_the_end() -> None:
+    from vfc_hil.runs.sweep.lost_workers import LostWorkers
+
+    said: list[str] = []
+    cases = ["a", "b", "c"]
+    lost = LostWorkers({"tcp://w0": "w0", "tcp://w1": "tcp://w1"},
+                       {f"key-{c}": c for c in cases}, cases, said.append)  # fmt: skip
+    lost.event((1.0, {"action": "gather", "count": 1}))  # not a worker's: nothing said
+    lost.event((2.0, {"action": "remove-worker", "worker": "tcp://w0", "expected": False,
+                      "processing-tasks": {"key-c", "someone-else's"},
+                      "lost-computed-tasks": ["key-a"]}))  # fmt: skip
+    lost.event((3.0, {"action": "add-worker", "worker": "tcp://w2"}))
+    lost.event((4.0, {"action": "remove-worker", "worker": "tcp://w2", "expected": True,
+                      "processing-tasks": set(), "lost-computed-tasks": set()}))  # fmt: skip
+    lost.event((5.0, {"action": "remove-worker", "worker": "tcp://w1", "expected": False,
+                      "processing-tasks": ["key-b"], "lost-computed-tasks": []}))  # fmt: skip
+    assert said == [
+        "sweep: worker tcp://w0 (w0) lost, holding a, c: Dask gives them to the other workers",
+        "sweep: worker tcp://w2 joined",
+        "sweep: worker tcp://w2 left, holding no case",
+        "sweep: worker tcp://w1 lost, holding b: Dask gives it to the other workers; no worker is "
+        "left: the cases wait until one joins (Ctrl-C ends the sweep)",
+    ]
+    lost.result(CaseResult("c", "completed", "", again=True))
+    lost.result(CaseResult("b", "error", "on the cluster: lost"), lost=True)
+    lost.result(CaseResult("a", "completed", "", again=True))
+    assert lost.summary() == [
+        "sweep: run again from the start after a lost worker (simulate is deterministic: the "
+        "same files): a, c",
+        "sweep: lost with the workers that ran them: b",
+    ]
 
 
 # --- the shipped suite -----------------------------------------------------------------------

@@ -9,8 +9,8 @@ from typing import Any, Final
 
 from ...rundir.summary import counted
 
-# A line names this many workers; past that it says how many more (a cluster of hundreds).
-WORKERS_NAMED: Final = 8
+# A line names this many workers (or cases); past that, how many more: a cluster of hundreds.
+NAMES_LISTED: Final = 8
 
 
 def worker_label(address: str, name: Any) -> str:
@@ -19,9 +19,9 @@ def worker_label(address: str, name: Any) -> str:
 
 
 def listed(items: Sequence[str]) -> str:
-    """Up to WORKERS_NAMED items, then how many more: one line however large the cluster."""
-    shown = ", ".join(items[:WORKERS_NAMED])
-    more = len(items) - WORKERS_NAMED
+    """Up to NAMES_LISTED items, then how many more: one line however large the cluster."""
+    shown = ", ".join(items[:NAMES_LISTED])
+    more = len(items) - NAMES_LISTED
     return shown + (f" and {more} more" if more > 0 else "")
 
 

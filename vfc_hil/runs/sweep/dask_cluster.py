@@ -12,12 +12,15 @@ from typing import Any, Final
 from .cluster_info import cluster_lines
 from .cluster_versions import CASES_PACKAGE, compare_versions
 from .interrupts import Interrupted, sigterm_interrupts
+from .lost_workers import LostWorkers
 from .shared import CaseResult, ResultFn, SweepError, Task
 from .worker import one_line, run_case
 
 # Connecting to a Dask scheduler that does not answer gives up after this long.
 SCHEDULER_CONNECT_S: Final = 10.0
 SCHEDULER_PREFIX: Final = "tcp://"
+# The scheduler's events a sweep follows: Dask logs a worker added or removed under this one.
+EVENTS_TOPIC: Final = "all"
 # The package Dask's dashboard needs: a scheduler without it serves no dashboard page.
 DASHBOARD_PACKAGE: Final = "bokeh"
 
@@ -75,31 +78,59 @@ def introduce(client: Any, address: str, say: SayFn) -> dict[str, Any]:
     return {a: w.get("name") for a, w in workers.items()}
 
 
-def run_dask(client: Any, tasks: Sequence[Task], on_result: ResultFn) -> None:
-    """The same tasks on a Dask distributed cluster (`run_case` on its workers, each once),
-    results as they complete; Ctrl-C or SIGTERM cancels them and raises Interrupted. The
-    client is closed at the end."""
-    completed = _distributed().as_completed
+def run_dask(
+    client: Any,
+    tasks: Sequence[Task],
+    on_result: ResultFn,
+    say: SayFn,
+    workers: dict[str, Any],
+    notes: list[str],
+) -> None:
+    """The same tasks on a Dask distributed cluster (`run_case` on its workers; a lost worker's
+    run again by Dask), results as they complete, each released once it is in, so that a worker
+    lost later makes Dask run no finished case again. A worker lost is said as it happens, and
+    the cases it made run again end in `notes`. Ctrl-C or SIGTERM cancels the rest and raises
+    Interrupted. The client is closed at the end."""
+    distributed = _distributed()
     done: set[str] = set()
+    prefix = f"vfc-hil-sweep-{os.getpid()}-"
+    losses = LostWorkers(workers, {prefix + t.name: t.name for t in tasks},
+                         [t.name for t in tasks], say)  # fmt: skip
+    subscribed = False
     try:
+        client.subscribe_topic(EVENTS_TOPIC, losses.event)
+        subscribed = True
         with sigterm_interrupts():
             futures = client.map(
-                run_case, list(tasks), key=[f"vfc-hil-sweep-{os.getpid()}-{t.name}" for t in tasks],
-                pure=False, retries=0,
-            )  # fmt: skip
+                run_case, list(tasks), key=[prefix + t.name for t in tasks], pure=False, retries=0
+            )
             by_key = {f.key: t for f, t in zip(futures, tasks, strict=True)}
             try:
-                for future in completed(futures):
+                for future in distributed.as_completed(futures):
                     task = by_key[future.key]
-                    try:
-                        result = future.result()
-                    except Exception as exc:  # the worker died or the task was lost
-                        result = CaseResult(task.name, "error", f"on the cluster: {one_line(exc)}")
+                    result, killed = _result_of(future, task, distributed.KilledWorker)
+                    future.release()
                     done.add(result.name)
+                    losses.result(result, lost=killed)
                     on_result(result)
             except KeyboardInterrupt:
-                client.cancel(futures)
+                client.cancel([f for f in futures if by_key[f.key].name not in done])
                 rest = [t.name for t in tasks if t.name not in done]
                 raise Interrupted(rest, []) from None
     finally:
+        notes.extend(losses.summary())
+        if subscribed and client.status == "running":  # else it would send us our own leaving
+            client.unsubscribe_topic(EVENTS_TOPIC)
         client.close()
+
+
+def _result_of(future: Any, task: Task, killed_worker: type[Exception]) -> tuple[CaseResult, bool]:
+    """A case's row from its future, and whether Dask gave it up with its workers (lost)."""
+    try:
+        return future.result(), False
+    except killed_worker as exc:
+        died = getattr(exc, "allowed_failures", 0) + 1
+        detail = f"on the cluster: lost: {died} workers died running it"
+        return CaseResult(task.name, "error", detail), True
+    except Exception as exc:  # the task could not run there (unpickling it, say)
+        return CaseResult(task.name, "error", f"on the cluster: {one_line(exc)}"), False

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from typing import TextIO
+from typing import Any, TextIO
 
 from ...rundir.summary import counted
 from .cases import varied_keys
@@ -34,9 +34,10 @@ def run_sweep(
     results: dict[str, CaseResult] = dict(p.refused)
     progress = Progress(len(p.cases), stderr)
     client = connect(scheduler) if scheduler is not None and p.tasks else None
+    worker_names: dict[str, Any] = {}
     try:
         if client is not None and scheduler is not None:
-            introduce(client, scheduler, progress.say)
+            worker_names = introduce(client, scheduler, progress.say)
         replace_earlier_sweep(p.out)  # after the scheduler answers: a sweep that cannot run
         p.out.mkdir(parents=True, exist_ok=True)  # removes nothing
     except SweepError:
@@ -54,12 +55,13 @@ def run_sweep(
 
     started = time.monotonic()
     interrupted = False
+    notes: list[str] = []  # how the cases ran, said after the table: those a lost worker re-ran
     progress.start()
     for refused in p.refused.values():
         progress.case(refused)
     try:
         if client is not None:
-            run_dask(client, p.tasks, on_result)
+            run_dask(client, p.tasks, on_result, progress.say, worker_names, notes)
         elif p.tasks:
             run_pool(p.tasks, workers or os.cpu_count() or 1, on_result)
     except Interrupted as exc:
@@ -80,6 +82,8 @@ def run_sweep(
         write_figure(p.out / FIGURE_FILENAME, p.cases, results)
     with contextlib.suppress(OSError):
         print(printed_table(p.cases, results, truth), file=stdout)
+        for note in notes:
+            print(note, file=stdout)
         print(f"sweep: {counted(len(p.cases), 'case')} in {wall:.1f} s, {p.out / CSV_FILENAME}",
               file=stdout)  # fmt: skip
     return not interrupted

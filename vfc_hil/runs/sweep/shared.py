@@ -94,6 +94,9 @@ class CaseResult:
     detail: str  # the stop reason, or why it did not run; '' if it completed
     figures: dict[str, float | None] = field(default_factory=dict)
     exit_code: int | None = None
+    # Its run directory was there when it started: begun by an earlier attempt of this case,
+    # on a Dask worker lost since (a sweep starts with no case's directory), which it replaced.
+    again: bool = False
 
 
 ResultFn = Callable[[CaseResult], None]

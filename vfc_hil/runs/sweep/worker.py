@@ -4,6 +4,7 @@ its row read back from what it wrote there."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import signal
@@ -37,9 +38,11 @@ def worker_init() -> None:
 def run_case(task: Task) -> CaseResult:
     """One case simulated into its run directory (vfc_hil.runs.simulate), its printing kept from
     the sweep's; then its figures of merit, read back from its run directory (so that the sweep
-    itself needs no access to it). A case that cannot start is a row with the reason."""
+    itself needs no access to it). A case that cannot start is a row with the reason; one whose
+    run directory is there already is an attempt after a lost Dask worker's (`again`)."""
     from ..simulate import simulate_into
 
+    again = Path(task.run_dir).exists()
     out = io.StringIO()
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
@@ -47,10 +50,12 @@ def run_case(task: Task) -> CaseResult:
                 load_config(task.base, task.sets), Path(task.run_dir), figures=task.figures
             )
     except VfcHilError as exc:  # it could not start: a configuration's mistake, a full disk
-        return CaseResult(task.name, FAILED, str(exc), exit_code=exc.exit_code)
+        result = CaseResult(task.name, FAILED, str(exc), exit_code=exc.exit_code)
     except Exception as exc:  # a bug in the case: a row, not the end of the sweep
-        return CaseResult(task.name, "error", f"{type(exc).__name__}: {one_line(exc)}")
-    return read_result(task.name, Path(task.run_dir), code, out.getvalue())
+        result = CaseResult(task.name, "error", f"{type(exc).__name__}: {one_line(exc)}")
+    else:
+        result = read_result(task.name, Path(task.run_dir), code, out.getvalue())
+    return dataclasses.replace(result, again=again)
 
 
 def one_line(exc: BaseException) -> str:
