@@ -448,6 +448,13 @@ def _children(pid: int) -> dict[int, str]:
     return found
 
 
+def _kill_if_running(proc: subprocess.Popen[str] | None) -> None:
+    """A sweep the test started, killed if it still runs (the test failed before its end)."""
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait(10)
+
+
 def _alive(pid: int, started: str) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
@@ -484,9 +491,7 @@ def test_sigterm_mid_sweep_ends_every_worker_keeps_what_finished_and_exits_130(
             time.sleep(0.05)
         left = [p for p, s in children.items() if _alive(p, s)]
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
+        _kill_if_running(proc)
         for pid, started in children.items():  # only if the test failed: none of ours left
             if _alive(pid, started):
                 os.kill(pid, signal.SIGKILL)
@@ -742,9 +747,7 @@ def test_sigterm_ends_a_dask_sweep_with_130_and_the_finished_rows(tmp_path: Path
         proc.send_signal(signal.SIGTERM)
         _, stderr = proc.communicate(timeout=30)
     finally:
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
+        _kill_if_running(proc)
         if cluster is not None:
             cluster.close()  # its workers, and the long cases still running on them, end here
     assert proc.returncode == 130, stderr
@@ -894,9 +897,7 @@ def test_a_worker_killed_mid_sweep_is_said_and_its_case_run_again_gives_the_same
         os.kill(pids[victim], signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
+        _kill_if_running(proc)
         if client is not None:
             client.close()
         for worker in workers:
