@@ -34,7 +34,7 @@ from vfc_hil.runs.sweep.shared import (
     CaseResult,
     SweepError,
 )
-from vfc_hil.runs.sweep.table import printed_table
+from vfc_hil.runs.sweep.table import TABLE_WIDTH, printed_table
 from vfc_hil.runs.sweep.worker import figures_of_merit
 
 ARM = str(CONFIGS / "arm.yaml")
@@ -448,6 +448,13 @@ def _children(pid: int) -> dict[int, str]:
     return found
 
 
+def _kill_if_running(proc: subprocess.Popen[str] | None) -> None:
+    """A sweep the test started, killed if it still runs (the test failed before its end)."""
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait(10)
+
+
 def _alive(pid: int, started: str) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
@@ -484,9 +491,7 @@ def test_sigterm_mid_sweep_ends_every_worker_keeps_what_finished_and_exits_130(
             time.sleep(0.05)
         left = [p for p, s in children.items() if _alive(p, s)]
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
+        _kill_if_running(proc)
         for pid, started in children.items():  # only if the test failed: none of ours left
             if _alive(pid, started):
                 os.kill(pid, signal.SIGKILL)
@@ -549,6 +554,20 @@ def test_progress_is_a_line_in_place_on_a_terminal_and_lines_otherwise() -> None
     assert ", 1 not completed, " in frames[-1]
     assert tty.getvalue().endswith("\n")
     assert tty.getvalue().count("\n") == 1
+    # A line said meanwhile (a worker lost) takes the bar's line, and the bar is drawn under it.
+    tty = Tty()
+    progress = Progress(2, tty)
+    progress.say("sweep: before")
+    progress.start()
+    progress.say("sweep: worker lost")
+    progress.end()
+    progress.say("sweep: after")
+    said = tty.getvalue().split("\r")
+    assert said[0] == "sweep: before\n"
+    assert said[1].startswith("sweep [" + "." * Progress.BAR + "] 0/2, ")
+    assert said[2] == "sweep: worker lost\x1b[K\n"
+    assert said[3].startswith("sweep [" + "." * Progress.BAR + "] 0/2, ")
+    assert said[3].endswith(" s\nsweep: after\n")
 
 
 def test_the_truth_columns_come_from_the_summarys_truth(tmp_path: Path) -> None:
@@ -568,11 +587,69 @@ def test_the_truth_columns_come_from_the_summarys_truth(tmp_path: Path) -> None:
     assert figures["true_speed_std_ss_mps"] == 0.0
     cases = make_cases(None, parse_grid(["controller.kind=two_loop"]))
     results = {cases[0].name: CaseResult(cases[0].name, "completed", "", figures)}
-    table = printed_table(cases, results, truth=True)
-    head, row = table.splitlines()
-    assert head.split("  ")[-2:] == ["true peak mm", "true std mm/s"]
-    assert row.split()[-2:] == ["0.5", "0"]
-    assert row.split()[:3] == ["kind=two_loop", "two_loop", "completed"]
+    assert printed_table(cases, results, truth=True).splitlines() == [
+        "case           outcome    peak mm  rms mm  true peak  std mm/s  tau1/2 Nm",
+        "kind=two_loop  completed  1        0.2     0.5        100       40/4",
+    ]
+
+
+# Figures as the robustness suite gives them (README), and the widest a figure prints: 3
+# significant digits with an exponent, a torque pair of them.
+TYPICAL: dict[str, float | None] = {
+    "e_c_peak_ss_m": 6.94e-3, "e_c_rms_ss_m": 1.16e-3, "speed_std_ss_mps": 18.08e-3,
+    "tau1_peak_nm": 45.6, "tau2_peak_nm": 5.67, "true_e_c_peak_ss_m": 6.53e-3,
+}  # fmt: skip
+WIDEST: dict[str, float | None] = {name: 1.23456e3 for name in (*FIGURES, *TRUTH_FIGURES)}
+
+
+def _table_of(cases: Any, figures: dict[str, float | None]) -> list[str]:
+    """The printed table of these cases, every other one interrupted (the widest outcome)."""
+    results = {
+        c.name: CaseResult(c.name, "interrupted", "") if i % 2 else CaseResult(
+            c.name, "completed", "", figures)
+        for i, c in enumerate(cases)
+    }  # fmt: skip
+    return printed_table(cases, results, truth=True).splitlines()
+
+
+@pytest.mark.parametrize("suite", shipped.suite_names())
+def test_the_printed_table_of_a_shipped_suite_and_a_grid_fits_100_columns(suite: str) -> None:
+    cases = make_cases(load_suite(suite), parse_grid(["controller.kind=inverse_dynamics,two_loop"]))
+    lines = _table_of(cases, TYPICAL)
+    assert max(map(len, lines)) <= TABLE_WIDTH
+    assert len(lines) == 1 + len(cases)  # a line per case: no name needed a line of its own
+    assert [line.split()[0] for line in lines[1:]] == [c.name for c in cases]
+    assert lines[1].split()[1:] == ["completed", "6.94", "1.16", "6.53", "18.1", "45.6/5.67"]
+    assert lines[2].split()[1:] == ["interrupted"]
+    # The widest figures leave less room for the names: the longer ones get a line of their own.
+    lines = _table_of(cases, WIDEST)
+    assert max(map(len, lines)) <= TABLE_WIDTH
+    assert [line.split()[0] for line in lines[1:] if not line.startswith(" ")] == [
+        c.name for c in cases
+    ]  # each whole, in order
+    assert lines[1:4] == [
+        "nominal,kind=inverse_dynamics",
+        " " * 29 + "completed    1.23e+06  1.23e+06  1.23e+06   1.23e+06  1.23e+03/1.23e+03",
+        "nominal,kind=two_loop        interrupted",
+    ]
+
+
+def test_the_printed_table_of_a_grid_with_long_names_fits_100_columns() -> None:
+    grid = parse_grid(["controller.kind=inverse_dynamics,two_loop",
+                       "plant.encoder_counts_per_rev=[64000,40960],[1024000,655360]"])  # fmt: skip
+    figures = ("completed    6.94     1.16    6.53       18.1      45.6/5.67",
+               "interrupted")  # fmt: skip
+    assert _table_of(make_cases(None, grid), TYPICAL) == [
+        "case" + " " * 36 + "outcome      peak mm  rms mm  true peak  std mm/s  tau1/2 Nm",
+        "kind=inverse_dynamics,encoder_counts_per_rev=64000x40960",
+        " " * 40 + figures[0],
+        "kind=inverse_dynamics,encoder_counts_per_rev=1024000x655360",
+        " " * 40 + figures[1],
+        "kind=two_loop,encoder_counts_per_rev=64000x40960",
+        " " * 40 + figures[0],
+        "kind=two_loop,encoder_counts_per_rev=1024000x655360",
+        " " * 40 + figures[1],
+    ]
 
 
 # --- Dask ----------------------------------------------------------------------------------
@@ -670,9 +747,7 @@ def test_sigterm_ends_a_dask_sweep_with_130_and_the_finished_rows(tmp_path: Path
         proc.send_signal(signal.SIGTERM)
         _, stderr = proc.communicate(timeout=30)
     finally:
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
+        _kill_if_running(proc)
         if cluster is not None:
             cluster.close()  # its workers, and the long cases still running on them, end here
     assert proc.returncode == 130, stderr
@@ -702,6 +777,273 @@ def test_an_unreachable_scheduler_is_one_line_exit_2(
     assert "cannot connect" in err
     assert err.count("\n") == 1
     assert not out.exists()
+
+
+def _dask_versions(monkeypatch: pytest.MonkeyPatch, change: Any) -> None:
+    """Client.get_versions as Dask answers it, then changed by `change(versions)`."""
+    from distributed import Client
+
+    original = Client.get_versions
+
+    def changed(self: Any, *args: Any, **kwargs: Any) -> Any:
+        versions = original(self, *args, **kwargs)
+        change(versions)
+        return versions
+
+    monkeypatch.setattr(Client, "get_versions", changed)
+
+
+def test_the_cluster_is_said_before_the_cases_and_its_versions_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from distributed import Client, LocalCluster
+
+    from vfc_hil import __version__
+
+    cluster = client = None
+    try:
+        cluster = LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=1,
+                               processes=True, dashboard_address="127.0.0.1:0")  # fmt: skip
+        client = Client(cluster.scheduler_address)
+        address = cluster.scheduler_address
+        info = client.scheduler_info()
+        (worker,) = info["workers"]
+        dashboard = f"http://127.0.0.1:{info['services']['dashboard']}/status"
+        argv = ["sweep", "-c", ARM, "--grid", "run.duration_s=0.25", "--no-figures",
+                "--scheduler", address]  # fmt: skip
+
+        # A worker with another vfc-hil would run other code than this one's: refused.
+        def other_vfc_hil(versions: Any) -> None:
+            versions["workers"][worker]["packages"]["vfc-hil"] = "0.0.1"
+
+        _dask_versions(monkeypatch, other_vfc_hil)
+        out = tmp_path / "refused"
+        assert main([*argv, "--out", str(out)]) == 2
+        assert capsys.readouterr().err == (
+            f"vfc-hil: error: --scheduler {address}: vfc-hil {__version__} here, but 0.0.1 on "
+            f"{worker}: the workers run the cases with theirs and the scheduler unpickles them: "
+            "install this one on the scheduler and every worker\n"
+        )
+        assert not out.exists()
+
+        # Another numpy is a warning, and the sweep runs; a scheduler with bokeh has a dashboard.
+        def other_numpy(versions: Any) -> None:
+            versions["workers"][worker]["packages"]["numpy"] = "1.26.4"
+            versions["scheduler"]["packages"]["bokeh"] = "3.8.0"
+
+        monkeypatch.undo()
+        _dask_versions(monkeypatch, other_numpy)
+        out = tmp_path / "warned"
+        assert main([*argv, "--out", str(out)]) == 0
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        f"sweep: on the Dask scheduler {address}",
+        f"sweep: its dashboard: {dashboard}",
+        f"sweep: 1 worker, 1 thread: {worker} (0)",
+        f"vfc-hil: warning: --scheduler {address}: versions differ from this client's: numpy "
+        f"{np.__version__} here, 1.26.4 on {worker}: the sweep runs, but a case may not give "
+        "there what it gives here",
+        "sweep: 1/1 duration_s=0.25: completed",
+    ]
+    assert [r["outcome"] for r in _csv(out / "sweep.csv")] == ["completed"]
+
+
+def test_a_worker_killed_mid_sweep_is_said_and_its_case_run_again_gives_the_same_run(
+    tmp_path: Path,
+) -> None:
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "sweep"
+    long_case = "duration_s=60"  # some seconds of wall time: running when its worker is killed
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    cluster = client = proc = None
+    workers: list[subprocess.Popen[bytes]] = []
+    try:
+        cluster = LocalCluster(host="127.0.0.1", n_workers=0, processes=True,
+                               dashboard_address="127.0.0.1:0")  # fmt: skip
+        address = cluster.scheduler_address
+        for name in ("w0", "w1"):  # processes of our own, no nanny to start them again
+            log = (tmp_path / f"{name}.log").open("wb")
+            workers.append(subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--name", name,
+                 "--no-nanny", "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard",
+                 "--local-directory", str(tmp_path / name)],
+                stdout=log, stderr=log, env=env))  # fmt: skip
+            log.close()
+        client = Client(address)
+        client.wait_for_workers(2, timeout=60)
+        pids = client.run(os.getpid)
+        assert sorted(pids.values()) == sorted(w.pid for w in workers)
+        names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+        argv = [sys.executable, "-m", "vfc_hil", "sweep", "-c", ARM, "--out", str(out),
+                "--grid", "run.duration_s=0.5,60", "--scheduler", address,
+                "--no-figures"]  # fmt: skip
+        proc = subprocess.Popen(
+            argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
+        assert proc.stderr is not None
+        said = lines_until(proc.stderr, lambda line: "sweep: 1/2 " in line, 120)
+        deadline = time.monotonic() + 60
+        while not (out / long_case / "samples.csv").exists():  # under way: begun, not ended
+            assert time.monotonic() < deadline
+            assert proc.poll() is None
+            time.sleep(0.05)
+        (victim,) = [w for w, keys in client.processing().items() if keys]
+        os.kill(pids[victim], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        _kill_if_running(proc)
+        if client is not None:
+            client.close()
+        for worker in workers:
+            worker.terminate()
+        for worker in workers:
+            try:
+                worker.wait(10)
+            except subprocess.TimeoutExpired:
+                worker.kill()
+                worker.wait(10)
+        if cluster is not None:
+            cluster.close()
+    assert proc.returncode == 0, stderr
+    labels = ", ".join(f"{a} ({n})" for a, n in sorted(names.items()))
+    assert said == [
+        f"sweep: on the Dask scheduler {address}\n",  # no bokeh here: no dashboard
+        f"sweep: 2 workers, 2 threads: {labels}\n",
+        "sweep: 1/2 duration_s=0.5: completed\n",
+    ]
+    assert stderr.splitlines()[0] == (
+        f"sweep: worker {victim} ({names[victim]}) lost, holding {long_case}: Dask gives it to "
+        "the other workers"
+    )
+    assert stderr.splitlines()[1].startswith(f"sweep: 2/2 {long_case}: completed, peak |e_C| ")
+    assert stdout.splitlines()[-2] == (
+        "sweep: run again from the start after a lost worker (simulate is deterministic: the "
+        f"same files): {long_case}"
+    )
+    assert [r["outcome"] for r in _csv(out / "sweep.csv")] == ["completed", "completed"]
+    # The case run again is the run one simulate gives: the killed attempt's files replaced.
+    direct = tmp_path / "direct"
+    assert main(["simulate", "-c", ARM, "--set", "run.duration_s=60", "--no-figures",
+                 "--out", str(direct)]) == 0  # fmt: skip
+    assert (out / long_case / "samples.csv").read_bytes() == (direct / "samples.csv").read_bytes()
+    assert _without(_summary(out / long_case), INVOCATION_KEYS) == _without(
+        _summary(direct), INVOCATION_KEYS
+    )
+    assert sorted(p.name for p in (out / long_case).iterdir()) == sorted(
+        p.name for p in direct.iterdir()
+    )
+
+
+def test_the_cluster_lines_name_the_workers_in_one_line_and_say_when_there_are_none() -> None:
+    from vfc_hil.runs.sweep.cluster_info import NAMES_LISTED, cluster_lines
+
+    assert cluster_lines("tcp://10.0.0.1:8786", None, {}) == [
+        "sweep: on the Dask scheduler tcp://10.0.0.1:8786",
+        "vfc-hil: warning: the scheduler has no workers yet: the cases wait until one joins "
+        "(Ctrl-C ends the sweep)",
+    ]
+    many = {f"tcp://10.0.0.{i + 10}:9000": {"name": f"tcp://10.0.0.{i + 10}:9000", "nthreads": 4}
+            for i in range(NAMES_LISTED + 3)}  # fmt: skip
+    lines = cluster_lines("tcp://10.0.0.1:8786", "http://10.0.0.1:8787/status", many)
+    named = ", ".join(sorted(many)[:NAMES_LISTED])
+    assert lines[1:] == [
+        "sweep: its dashboard: http://10.0.0.1:8787/status",
+        f"sweep: 11 workers, 44 threads: {named} and 3 more",
+    ]
+
+
+def _packages(**changed: str | None) -> dict[str, Any]:
+    here = {"python": "3.11.7.final.0", "numpy": "2.4.6", "vfc-hil": "0.1.0", "dask": "2026.11.0",
+            "distributed": "2026.11.0", "msgpack": "1.2.4", "cloudpickle": "3.1.3",
+            "tornado": "6.6.2", "toolz": "1.2.0", "pandas": "3.1.2"}  # fmt: skip
+    return {"host": {}, "packages": {**here, **changed}}
+
+
+@pytest.mark.parametrize(
+    ("scheduler", "workers", "error", "warning"),
+    [
+        ({}, {}, None, None),
+        ({"pandas": None, "numpy": "1.26.4"}, {"pandas": "2.0.0"}, None, None),  # not used here
+        ({"vfc-hil": None}, {}, "vfc-hil 0.1.0 here, but none on the scheduler: the workers "
+         "run the cases with theirs and the scheduler unpickles them: install this one on the "
+         "scheduler and every worker", None),
+        ({"vfc-hil": "0.2.0"}, {}, None, "versions differ from this client's: vfc-hil 0.1.0 "
+         "here, 0.2.0 on the scheduler: the sweep runs, but a case may not give there what it "
+         "gives here"),
+        ({"distributed": "2026.10.0"}, {"python": "3.12.1.final.0"}, None,
+         "versions differ from this client's: python 3.11.7 here, 3.12.1 on tcp://a, tcp://b; "
+         "distributed 2026.11.0 here, 2026.10.0 on the scheduler: the sweep runs, but a case "
+         "may not give there what it gives here"),
+    ],
+)  # fmt: skip
+def test_the_versions_that_matter_are_compared(
+    scheduler: dict[str, str | None],
+    workers: dict[str, str | None],
+    error: str | None,
+    warning: str | None,
+) -> None:
+    from vfc_hil.runs.sweep.cluster_versions import compare_versions
+
+    versions = {
+        "client": _packages(),
+        "scheduler": _packages(**scheduler),
+        "workers": {"tcp://b": _packages(**workers), "tcp://a": _packages(**workers)},
+    }
+    assert compare_versions(versions) == (error, warning)
+
+
+def test_a_worker_missing_vfc_hil_is_named_with_its_version() -> None:
+    from vfc_hil.runs.sweep.cluster_versions import compare_versions
+
+    versions = {
+        "client": _packages(),
+        "scheduler": _packages(),
+        "workers": {"tcp://a": _packages(**{"vfc-hil": None}), "tcp://b": _packages(),
+                    "tcp://c": _packages(**{"vfc-hil": "0.0.9"})},
+    }  # fmt: skip
+    error, warning = compare_versions(versions)
+    assert error is not None
+    assert error.startswith("vfc-hil 0.1.0 here, but none on tcp://a; 0.0.9 on tcp://c: ")
+    assert warning is None
+
+
+def test_a_lost_worker_is_said_with_the_cases_it_held_and_those_run_again_at_the_end() -> None:
+    from vfc_hil.runs.sweep.lost_workers import LostWorkers
+
+    said: list[str] = []
+    cases = ["a", "b", "c"]
+    lost = LostWorkers({"tcp://w0": "w0", "tcp://w1": "tcp://w1"},
+                       {f"key-{c}": c for c in cases}, cases, said.append)  # fmt: skip
+    lost.event((1.0, {"action": "gather", "count": 1}))  # not a worker's: nothing said
+    lost.event((2.0, {"action": "remove-worker", "worker": "tcp://w0", "expected": False,
+                      "processing-tasks": {"key-c", "someone-else's"},
+                      "lost-computed-tasks": ["key-a"]}))  # fmt: skip
+    lost.event((3.0, {"action": "add-worker", "worker": "tcp://w2"}))
+    lost.event((4.0, {"action": "remove-worker", "worker": "tcp://w2", "expected": True,
+                      "processing-tasks": set(), "lost-computed-tasks": set()}))  # fmt: skip
+    lost.event((5.0, {"action": "remove-worker", "worker": "tcp://w1", "expected": False,
+                      "processing-tasks": ["key-b"], "lost-computed-tasks": []}))  # fmt: skip
+    assert said == [
+        "sweep: worker tcp://w0 (w0) lost, holding a, c: Dask gives them to the other workers",
+        "sweep: worker tcp://w2 joined",
+        "sweep: worker tcp://w2 left, holding no case",
+        "sweep: worker tcp://w1 lost, holding b: Dask gives it to the other workers; no worker is "
+        "left: the cases wait until one joins (Ctrl-C ends the sweep)",
+    ]
+    lost.result(CaseResult("c", "completed", "", again=True))
+    lost.result(CaseResult("b", "error", "on the cluster: lost"), lost=True)
+    lost.result(CaseResult("a", "completed", "", again=True))
+    assert lost.summary() == [
+        "sweep: run again from the start after a lost worker (simulate is deterministic: the "
+        "same files): a, c",
+        "sweep: lost with the workers that ran them: b",
+    ]
 
 
 # --- the shipped suite -----------------------------------------------------------------------
