@@ -470,6 +470,10 @@ def test_info_draws_the_configured_field_and_limits() -> None:
     assert got["history_s"] == 12.0
     assert got["max_points"] >= 12 * cfg.view.display_rate_hz
     assert got["can_stop"] is True
+    # The arm the page draws: the controller's model's links (samples' x1, x2 come from them),
+    # and what the page says of its decimation: 400 Hz shown at 50 points a second.
+    assert got["link_lengths_m"] == list(cfg.arm.params.link_length_m) == [0.45, 0.45]
+    assert (got["stride"], got["display_rate_hz"]) == (8, 50.0)
 
 
 # --- replay -------------------------------------------------------------------------------
@@ -501,12 +505,14 @@ def test_a_replay_streams_the_run_s_rows_at_the_stride(sim_dir: Path) -> None:
     assert (info["mode"], info["source"], info["can_stop"]) == ("replay", str(sim_dir), False)
     assert info["field_speed_mps"] == 0.1
     assert info["torque_limits_nm"] is not None
+    assert (info["stride"], info["display_rate_hz"]) == (k, None)
+    assert info["link_lengths_m"] == [0.45, 0.45]  # the run's config.yaml's arm
     names = [name for name, _ in messages]
     samples = [d for name, d in messages if name == "samples"]
     assert names == ["samples"] * len(samples) + ["event"] * (len(names) - len(samples) - 2) + [
         "status", "end"]  # fmt: skip
     at = list(range(k - 1, n, k))  # 1200 = 150 x 8: no short bucket at the end
-    for name in ("t", "x1", "x2", "e_c", "speed", "tau1", "tau2"):
+    for name in ("t", "q1", "q2", "x1", "x2", "e_c", "speed", "tau1", "tau2"):
         assert joined(samples, name) == log[name][at].tolist(), name
     assert joined(samples, "cycle") == at
     assert joined(samples, "v_speed") == np.hypot(log["v1"][at], log["v2"][at]).tolist()
@@ -563,6 +569,7 @@ def test_a_recording_replays_with_its_lateness_events_and_last_status(tmp_path: 
                                                               "inverse_dynamics")  # fmt: skip
     assert info["contour"] == []
     assert info["torque_limits_nm"] is None
+    assert info["link_lengths_m"] is None  # no config.yaml: the page draws no arm
     samples = [m.data for m in r.messages if m.event == "samples"]
     log = read_samples(out / "samples.csv")
     extra = np.loadtxt(out / "telemetry.csv", delimiter=",", skiprows=1, ndmin=2)
@@ -737,7 +744,7 @@ def test_a_live_page_gets_every_published_sample_decimated_and_the_status_as_is(
     k = display_stride(cfg.loop.period_s, cfg.view.display_rate_hz)
     at = list(range(k - 1, published, k))
     assert joined(samples, "cycle") == at
-    for name in ("t", "x1", "x2", "e_c", "speed", "tau1", "tau2"):
+    for name in ("t", "q1", "q2", "x1", "x2", "e_c", "speed", "tau1", "tau2"):
         assert joined(samples, name) == log[name][at].tolist(), name
     assert all(w is not None for w in joined(samples, "drive_word1"))
     last = samples[-1]

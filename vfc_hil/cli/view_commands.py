@@ -61,7 +61,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from ..telemetry.session import Keys, close_quietly, open_session
     from ..view import scene as view_scene
     from ..view import server as view_server
-    from ..view.feed import Hub, LiveFeed, display_stride
+    from ..view.feed import Hub, LiveFeed
     from ..view.replay import load_replay
 
     if args.foxglove or args.foxglove_port is not None:
@@ -82,13 +82,12 @@ def cmd_view(args: argparse.Namespace) -> int:
         replay = load_replay(args.run_dir, cfg)
         app = view_server.ViewApp(view_scene.info(replay.scene), replay=replay.messages)
     else:
-        hub = Hub(display_stride(cfg.loop.period_s, v.display_rate_hz), v.history_s,
-                  v.client_queue)  # fmt: skip
         listen, connect = subscriber_endpoints(args, cfg)
         keys = Keys(cfg.zenoh.key_prefix, cfg.arm.name)
         where = connect or listen
-        app = view_server.ViewApp(view_scene.info(view_scene.live_scene(cfg, keys.base, where)),
-                                  hub=hub)  # fmt: skip
+        scene = view_scene.live_scene(cfg, keys.base, where)
+        hub = Hub(scene.stride, v.history_s, v.client_queue)
+        app = view_server.ViewApp(view_scene.info(scene), hub=hub)
     try:
         server = view_server.make_server(host, v.port, app)
     except OSError as exc:

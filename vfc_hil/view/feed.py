@@ -30,12 +30,12 @@ Columns = dict[str, npt.NDArray[Any]]
 
 # What a display point is made of, from a telemetry row (or a samples.csv row).
 SOURCE_FIELDS: tuple[str, ...] = (
-    "t", "cycle", "x1", "x2", "e_c", "speed", "v1", "v2", "tau1", "tau2",
+    "t", "cycle", "q1", "q2", "x1", "x2", "e_c", "speed", "v1", "v2", "tau1", "tau2",
     "lateness", "drive_word1", "drive_word2",
 )  # fmt: skip
 # The arrays of a `samples` message (docs/view.md), in order.
 DISPLAY_FIELDS: tuple[str, ...] = (
-    "t", "cycle", "x1", "x2", "e_c", "speed", "v_speed", "tau1", "tau2",
+    "t", "cycle", "q1", "q2", "x1", "x2", "e_c", "speed", "v_speed", "tau1", "tau2",
     "lateness", "drive_word1", "drive_word2",
 )  # fmt: skip
 INTEGER_FIELDS = frozenset({"cycle", "drive_word1", "drive_word2"})

@@ -164,7 +164,8 @@ def load_replay(run_dir: Path, cfg: Config) -> Replay:
     rows["cycle"] = cycle
     n = int(cycle.shape[0])
     first, last = (int(cycle[0]), int(cycle[-1])) if n else (0, 0)
-    decimator = Decimator(feed.replay_stride(first, last, cfg.view.replay_max_points))
+    stride = feed.replay_stride(first, last, cfg.view.replay_max_points)
+    decimator = Decimator(stride)
     cols = feed.concat([decimator.add(rows), decimator.flush()])
     steps = np.diff(cycle)
     missing = int(np.sum(steps[steps > 1] - 1)) if n > 1 else 0
@@ -215,5 +216,8 @@ def load_replay(run_dir: Path, cfg: Config) -> Replay:
         # A replay's time plots hold the whole run.
         history_s=max(cfg.view.history_s, float(s["t"][-1] - s["t"][0]) if n else 0.0),
         max_points=cfg.view.replay_max_points,
+        link_lengths_m=run_cfg.arm.params.link_length_m if run_cfg is not None else None,
+        stride=stride,
+        display_rate_hz=None,
     )
     return Replay(scene, tuple(messages))

@@ -18,6 +18,7 @@ from ..config import Config
 from ..config.build import build_field
 from ..control.field_grid import Box, contour_points, field_arrows, field_box, field_speed
 from ..control.fields import VelocityField
+from .feed import display_stride
 
 INFO_SCHEMA = "vfc-hil/view-info/1"
 MODE_LIVE = "live"
@@ -42,6 +43,10 @@ class Scene:
     workspace_m: Box | None
     history_s: float
     max_points: int  # the most points the page's time plots hold at once
+    # The controller's model's, from which samples' x1, x2 come: the page draws the arm with them.
+    link_lengths_m: tuple[float, float] | None
+    stride: int  # cycles a display point (feed.Decimator)
+    display_rate_hz: float | None  # what sets a live view's stride; None in a replay
 
 
 def _pairs(a: np.ndarray[Any, Any], b: np.ndarray[Any, Any]) -> list[list[float]]:
@@ -86,6 +91,9 @@ def info(scene: Scene) -> dict[str, Any]:
         "workspace_m": None if ws is None else {"x1": list(ws[0]), "x2": list(ws[1])},
         "history_s": scene.history_s,
         "max_points": scene.max_points,
+        "link_lengths_m": None if scene.link_lengths_m is None else list(scene.link_lengths_m),
+        "stride": scene.stride,
+        "display_rate_hz": scene.display_rate_hz,
         "can_stop": scene.mode == MODE_LIVE,
     }
 
@@ -107,6 +115,9 @@ def live_scene(cfg: Config, key: str, endpoints: Sequence[str]) -> Scene:
         workspace_m=cfg.limits.workspace_m,
         history_s=cfg.view.history_s,
         max_points=live_max_points(cfg),
+        link_lengths_m=cfg.arm.params.link_length_m,
+        stride=display_stride(cfg.loop.period_s, cfg.view.display_rate_hz),
+        display_rate_hz=cfg.view.display_rate_hz,
     )
 
 
