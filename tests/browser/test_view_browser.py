@@ -2,11 +2,14 @@
 leaving 127.0.0.1, draws a lockstep run as it publishes, shows the drives' states and an
 injected fault, stops a real-time run with its button (then shows the drives as the stop left
 them, to a page opened after the run too, and no live controls), greys what a killed service
-last said, and draws a finished run's replay."""
+last said, and draws a finished run's replay: the arm, the e_C plot in the steady state's
+millimetres once the approach is over, the zoom and its way back, and counts that say what
+they count."""
 
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 from pathlib import Path
@@ -19,6 +22,7 @@ from tests.browser.conftest import Arm, PageWatch, Processes, watched_page
 from tests.conftest import SimulateFn
 from vfc_hil.exitcodes import EXIT_FAULT
 from vfc_hil.rundir.samples import read_samples
+from vfc_hil.view.feed import replay_stride
 
 pytestmark = pytest.mark.browser
 
@@ -43,6 +47,16 @@ LAST_KNOWN: Final = " (last known)"  # view.js' LAST_KNOWN
 OK_COLOUR: Final = "rgb(21, 128, 61)"  # view.css' --ok (#15803d): a live "operation enabled"
 MUTED_COLOUR: Final = "rgb(107, 114, 128)"  # view.css' --muted (#6b7280)
 SILENT_AT_S: Final = "2"  # drive 1 of a real-time run falls silent then, well after the view came
+ZOOM_HINT: Final = (  # view.js' ZOOM_HINT
+    "time plots: drag across one to zoom all of them in time; double-click to follow the data again"
+)
+LINK_COLOUR: Final = [51, 65, 85, 255]  # view.js' COLOURS.link (#334155), opaque
+LINK_LENGTHS_M: Final = (0.45, 0.45)  # arm.yaml's arm.link_length_m
+BAND_M: Final = 0.005  # arm.yaml's run.settle_band_m
+Y_RANGE_PAD: Final = 0.05  # view.js' Y_RANGE_PAD: the margin of a y range, of its span
+# A steady state's e_C is millimetres; the approach starts 250 mm off the contour.
+STEADY_SPAN_MM: Final = 20.0
+APPROACH_MM: Final = -200.0
 
 
 def colour(page: Page, selector: str) -> str:
@@ -70,6 +84,19 @@ def points(page: Page) -> dict[str, int]:
         list(PLOTS),
     )
     return dict(zip(PLOTS, counts, strict=True))
+
+
+def y_range(page: Page, plot: str) -> tuple[float, float]:
+    """The y range uPlot drew the plot with (its scale, as the page tells it)."""
+    el = page.locator(f"#plot-{plot}")
+    return float(el.get_attribute("data-y-min") or "nan"), float(
+        el.get_attribute("data-y-max") or "nan"
+    )
+
+
+def arm_drawn(page: Page) -> list[list[float]]:
+    """The arm the x-y plot drew: base, elbow, tip in m."""
+    return json.loads(page.get_attribute("#plot-xy", "data-arm") or "null")  # type: ignore[no-any-return]
 
 
 def open_page(watch: PageWatch, url: str) -> Page:
@@ -137,6 +164,26 @@ def test_the_plots_update_while_a_lockstep_run_publishes(
     expect(page.locator("#alive")).to_have_attribute("data-alive", "true")
     expect(page.locator("#controller")).not_to_have_text(NO_VALUE)
     assert int(page.text_content("#received") or "0") > 0
+    # Once the approach is over the e_C plot's y range is the steady state's millimetres.
+    expect(page.locator("#ec-range")).to_have_attribute("data-follows", "true", timeout=STEP_MS)
+    page.wait_for_function(
+        f"""() => {{
+            const d = document.querySelector('#plot-ec').dataset;
+            return d.yMax - d.yMin < {STEADY_SPAN_MM};
+        }}""",
+        timeout=STEP_MS,
+    )
+    lo, hi = y_range(page, "ec")
+    assert lo <= -BAND_M * 1e3, lo  # the band stays in view
+    assert hi >= BAND_M * 1e3, hi
+    # The arm is drawn, its links as long as the configuration's.
+    base, elbow, tip = arm_drawn(page)
+    assert base == [0, 0]
+    assert math.dist(base, elbow) == pytest.approx(LINK_LENGTHS_M[0], abs=1e-12)
+    assert math.dist(elbow, tip) == pytest.approx(LINK_LENGTHS_M[1], abs=1e-12)
+    counts = page.text_content("#counts") or ""
+    assert re.fullmatch(r"\d+ samples received by the view, \d+ shown here \(1 in 8 cycles: "
+                        r"view\.display_rate_hz 50\)\.", counts), counts  # fmt: skip
     watch.assert_clean()
 
 
@@ -264,6 +311,8 @@ def test_a_replay_draws_a_finished_run(
     )
     assert points(page) == dict.fromkeys(PLOTS, rows)
     expect(page.locator("#mode")).to_have_text("replay")
+    # The arm needs its link lengths, from the run's config.yaml.
+    assert (arm_drawn(page) is None) == (config_yaml == "removed")
     expect(page.locator("#outcome")).to_have_text(summary["outcome"])
     expect(page.locator("#state")).to_have_text(summary["outcome"])
     expect(page.locator("#stop")).to_be_hidden()
@@ -368,4 +417,103 @@ def test_a_new_run_clears_the_page(
         expect(completed.locator(".t")).to_have_text(f"t ≈{float(seconds):.3f} s")
     missing = int(page.locator("#missing").text_content() or "")
     assert points(page) == dict.fromkeys(PLOTS, rows[-1] - missing)  # the second run's alone
+    watch.assert_clean()
+
+
+def test_a_replay_shows_the_steady_state_s_millimetres_the_arm_and_what_its_counts_count(
+    simulate_cli: SimulateFn, watch: PageWatch, procs: Processes
+) -> None:
+    """An 8 s run (3200 samples) shown 1 in 4 (view.replay_max_points 1000): the e_C plot's y
+    range is that of the points after the approach, with the band; dragged across the approach
+    it holds the approach's -250 mm, and a double click follows the data again. The arm is drawn
+    at the last sample, from its joint angles; the counts say what they are."""
+    summary = simulate_cli("arm.yaml", "--duration", "8")
+    run_dir = Path(summary["_run_dir"])
+    summary["telemetry"] = {"published": 2547, "dropped": 0, "events_dropped": 0}
+    del summary["_run_dir"]
+    (run_dir / "summary.json").write_text(json.dumps(summary))  # as a run's with telemetry
+    log = read_samples(run_dir / "samples.csv")
+    rows, most = len(log["t"]), 1000
+    stride = replay_stride(0, rows - 1, most)
+    assert (rows, stride) == (3200, 4)  # whole buckets: the last point is the last row
+    _, url = procs.view(str(run_dir), "--set", f"view.replay_max_points={most}")
+    page = watch.page
+    page.goto(url)
+    expect(page.locator("#conn")).to_have_attribute("data-state", "ended", timeout=STEP_MS)
+    shown = rows // stride
+    page.wait_for_function(
+        f"() => +document.querySelector('#plot-ec').dataset.points === {shown}", timeout=STEP_MS
+    )
+    # The page's points: each bucket's last sample. The approach ends at the first within the band.
+    at = range(stride - 1, rows, stride)
+    t, e = log["t"][at], log["e_c"][at]
+    first = int(next(i for i, v in enumerate(e) if abs(v) <= BAND_M))
+    lo = min(float(e[first:].min()), -BAND_M) * 1e3
+    hi = max(float(e[first:].max()), BAND_M) * 1e3
+    pad = Y_RANGE_PAD * (hi - lo)
+    steady = pytest.approx((lo - pad, hi + pad), abs=1e-9)
+    assert y_range(page, "ec") == steady
+    assert hi - lo < STEADY_SPAN_MM
+    expect(page.locator("#ec-range")).to_have_text(f"y: after the approach (t ≥ {t[first]:.2f} s)")
+    expect(page.locator("#zoom")).to_have_text(ZOOM_HINT)
+
+    # Dragged across the approach: every plot holds that time, the e_C plot all it shows.
+    over = page.locator("#plot-ec .u-over")
+    box = over.bounding_box()
+    assert box is not None
+    y = box["y"] + box["height"] / 2
+    page.mouse.move(box["x"] + 2, y)
+    page.mouse.down()
+    page.mouse.move(box["x"] + box["width"] * 0.25, y, steps=5)
+    page.mouse.up()
+    zoom = page.locator("#zoom")
+    expect(zoom).to_have_attribute("data-zoomed", "true")
+    expect(zoom).to_contain_text("double-click a plot to follow the data again")
+    zoomed_to = r"time plots zoomed to \d+\.\d\d\N{EN DASH}\d+\.\d\d s: .*"
+    assert re.fullmatch(zoomed_to, zoom.text_content() or ""), zoom.text_content()
+    expect(page.locator("#ec-range")).to_have_text("y: all in view")
+    page.wait_for_function("() => +document.querySelector('#plot-ec').dataset.yMin < -200")
+    assert y_range(page, "ec")[0] < APPROACH_MM  # the approach is in view
+    over.dblclick(position={"x": box["width"] / 2, "y": box["height"] / 2})
+    expect(zoom).to_have_text(ZOOM_HINT)
+    expect(zoom).to_have_attribute("data-zoomed", "false")
+    page.wait_for_function(
+        f"() => +document.querySelector('#plot-ec').dataset.yMin > {lo - 1}", timeout=STEP_MS
+    )
+    assert y_range(page, "ec") == steady
+
+    # The arm at the last sample: base, elbow from q1, tip from q1 and q2 (where x1, x2 are).
+    q1, q2 = float(log["q1"][-1]), float(log["q2"][-1])
+    l1, l2 = LINK_LENGTHS_M
+    elbow = [l1 * math.sin(q1), -l1 * math.cos(q1)]
+    tip = [elbow[0] + l2 * math.sin(q1 + q2), elbow[1] - l2 * math.cos(q1 + q2)]
+    assert tip == pytest.approx([float(log["x1"][-1]), float(log["x2"][-1])], abs=1e-12)
+    base_drawn, elbow_drawn, tip_drawn = arm_drawn(page)
+    assert base_drawn == [0, 0]
+    assert elbow_drawn == pytest.approx(elbow, abs=1e-12)
+    assert tip_drawn == pytest.approx(tip, abs=1e-12)
+    # And on the canvas: the links' colour midway along each.
+    pixels = page.evaluate(
+        """() => {
+            const el = document.querySelector('#plot-xy');
+            const ctx = el.querySelector('canvas').getContext('2d');
+            const [b, e, t] = JSON.parse(el.dataset.armPx);
+            const mid = (p, q) => [(p[0] + q[0]) / 2, (p[1] + q[1]) / 2];
+            return [mid(b, e), mid(e, t)].map(([x, y]) => Array.from(ctx.getImageData(
+                Math.round(x * devicePixelRatio), Math.round(y * devicePixelRatio), 1, 1).data));
+        }"""
+    )
+    assert pixels == [LINK_COLOUR, LINK_COLOUR]
+
+    # What the counts count.
+    expect(page.locator("#counts")).to_have_text(
+        f"{rows} samples read from the run's samples.csv, {shown} shown here (1 in {stride} "
+        f"cycles: at most view.replay_max_points {most}). The service published 2547 over "
+        "Zenoh during the run."
+    )
+    expect(page.locator("#received-label")).to_have_text("read from samples.csv")
+    expect(page.locator("#received")).to_have_text(str(rows))
+    expect(page.locator("#shown")).to_have_text(str(shown))
+    expect(page.locator("#published-label")).to_have_text("published during the run")
+    expect(page.locator("#published")).to_have_text("2547")
     watch.assert_clean()

@@ -10,6 +10,16 @@
   // Events listed and marked on the plots; the oldest go first (a run in trouble can say a lot).
   const MAX_EVENTS = 200;
   const STOP_REASON = "stop button of vfc-hil view";
+  const ZOOM_HINT = "time plots: drag across one to zoom all of them in time; double-click to "
+    + "follow the data again";
+  // The telemetry counts of a replay, named for what they are there (index.html has the live
+  // view's names).
+  const REPLAY_LABELS = {
+    received: "read from samples.csv",
+    published: "published during the run",
+    missing: "cycles not in samples.csv",
+  };
+  const UNZOOM_HINT = "double-click a plot to follow the data again";
   const TERMINAL_STATES = new Set(["completed", "stopped", "interrupted", "error"]);
   // A drive's state in the last status when it did not answer the stop (`answered_stop` false).
   const NO_ANSWER = "unknown (no answer to the stop)";
@@ -34,6 +44,11 @@
   // Arrow heads: at most this long, and this wide an angle either side (a slow arrow is short).
   const ARROW_HEAD_PX = 5;
   const ARROW_HEAD_RAD = 0.4;
+  // The arm: its links this wide, its base a square and its elbow a ring of these sizes (px).
+  const LINK_WIDTH_PX = 3;
+  const BASE_HALF_PX = 5;
+  const ELBOW_RADIUS_PX = 4;
+  const TIP_RADIUS_PX = 4;
   const M_TO_MM = 1e3;
   const S_TO_US = 1e6;
   const COLOURS = {
@@ -44,6 +59,9 @@
     arrow: "#94a3b8",
     path: "#1d4ed8",
     tip: "#dc2626",
+    link: "#334155",
+    background: "#ffffff",
+    workspace: "#9ca3af",
     grid: "#e5e7eb",
     axis: "#374151",
   };
@@ -80,7 +98,7 @@
 
   // What a samples message carries, with the factor to the unit the page shows it in.
   const SERIES = {
-    t: 1, x1: 1, x2: 1, e_c: M_TO_MM, speed: 1, v_speed: 1, tau1: 1, tau2: 1, lateness: S_TO_US,
+    t: 1, q1: 1, q2: 1, x1: 1, x2: 1, e_c: M_TO_MM, speed: 1, v_speed: 1, tau1: 1, tau2: 1, lateness: S_TO_US,
   };
 
   const $ = (id) => document.getElementById(id);
@@ -90,6 +108,10 @@
     events: [], // {t, kind} for the plots' markers, at most MAX_EVENTS
     clientDropped: 0,
     zoomed: false, // the time plots hold a range the user dragged out
+    // When the tip first came within the settling band since the run began (its approach is
+    // over): the e_C plot's y range follows the samples from then on. null: not yet.
+    approachEnd: null,
+    counts: null, // the last samples message's counts, for the sentence that says them
     dirty: false,
     frameRequested: false,
     ended: false,
@@ -183,9 +205,16 @@
     ctx.restore();
   }
 
+  // For a reader of the DOM (the tests): the y range drawn, in the plot's unit.
+  function tellRange(u) {
+    const el = u.root.parentElement;
+    el.dataset.yMin = String(u.scales.y.min);
+    el.dataset.yMax = String(u.scales.y.max);
+  }
+
   function overlayPlugin(lines) {
     // drawClear runs before uPlot draws the grid and series, draw after them.
-    return { hooks: { drawClear: [drawMarkers], draw: [(u) => drawLines(u, lines)] } };
+    return { hooks: { drawClear: [drawMarkers], draw: [(u) => drawLines(u, lines), tellRange] } };
   }
 
   // A y range that always holds the reference lines, so the band or limits stay in view.
@@ -201,6 +230,51 @@
       const pad = Y_RANGE_PAD * (hi - lo);
       return [lo - pad, hi + pad];
     };
+  }
+
+  // The e_C plot's y range once the approach is over (the tip has come within the band): that
+  // of the samples since, and the band's, so that the steady state's millimetres show rather
+  // than a flat line under the approach's hundreds. Zoomed in time, or before the tip first came
+  // within the band, that of everything in view.
+  function ecRange(band) {
+    const fit = rangeWith([band, -band]);
+    return (u, min, max) => {
+      const from = state.approachEnd;
+      const idxs = u.series[1].idxs;
+      if (state.zoomed || from === null || !idxs) return fit(u, min, max);
+      const [t, e] = u.data;
+      let lo = Infinity;
+      let hi = -Infinity;
+      for (let i = idxs[0]; i <= idxs[1]; i += 1) {
+        if (t[i] < from || !Number.isFinite(e[i])) continue;
+        lo = Math.min(lo, e[i]);
+        hi = Math.max(hi, e[i]);
+      }
+      return lo <= hi ? fit(u, lo, hi) : fit(u, min, max);
+    };
+  }
+
+  // What the e_C plot's y range holds (ecRange), said over it.
+  function showEcRange() {
+    const el = $("ec-range");
+    const follows = !state.zoomed && state.approachEnd !== null
+      && Number.isFinite(state.info.settle_band_m);
+    el.dataset.follows = String(follows);
+    el.textContent = follows
+      ? `y: after the approach (t ≥ ${fmt(state.approachEnd, 2)} s)`
+      : "y: all in view";
+  }
+
+  // The first sample within the band of these (t in s, e_C in m): where the approach ended.
+  function noteApproachEnd(t, ec) {
+    const band = state.info.settle_band_m;
+    if (state.approachEnd !== null || !Number.isFinite(band)) return;
+    for (let i = 0; i < t.length; i += 1) {
+      if (ec[i] !== null && Math.abs(ec[i]) <= band) {
+        state.approachEnd = t[i];
+        return;
+      }
+    }
   }
 
   // The data's time span, stretched to the events after its last sample: a stop is decided at
@@ -220,9 +294,11 @@
 
   // `right`: a second y axis on the right, {label, colour}, for the series of scale "y2" (a
   // quantity of another size: joint 2's torque limit is a tenth of joint 1's).
-  function makeTimePlot(id, yLabel, series, lines, right = null) {
+  // `yRange`: the y scale's range function, when not that of its data and lines.
+  function makeTimePlot(id, yLabel, series, lines, right = null, yRange = null) {
     const el = $(id);
-    const scales = { x: { time: false, range: timeRange }, y: yScale(lines, "y") };
+    const y = yRange ? { range: yRange } : yScale(lines, "y");
+    const scales = { x: { time: false, range: timeRange }, y };
     const axes = [
       { label: "t (s)", stroke: COLOURS.axis, grid: { stroke: COLOURS.grid }, size: 36 },
       { label: yLabel, stroke: right ? series[0].colour : COLOURS.axis,
@@ -253,13 +329,27 @@
     // A range dragged out stays while new data comes (to look at a moment of a live run); a
     // double click, which uPlot answers by fitting the data again, follows the data again.
     // uPlot zooms every plot of the sync key together, so the state is the page's.
-    opts.hooks = { setSelect: [(u) => { if (u.select.width > 0) state.zoomed = true; }] };
+    opts.hooks = { setSelect: [(u) => { if (u.select.width > 0) setZoomed(true, u); }] };
     const plot = new uPlot(opts, empty, el);
     plot.over.addEventListener("dblclick", () => {
-      state.zoomed = false;
+      setZoomed(false, plot);
       requestDraw(true);
     });
     return { el, plot, keys: series.map((s) => s.key) };
+  }
+
+  // The page says how to zoom, and once zoomed, the range held and how to let it go.
+  function setZoomed(zoomed, u) {
+    state.zoomed = zoomed;
+    showEcRange();
+    const el = $("zoom");
+    el.dataset.zoomed = String(zoomed);
+    if (!zoomed) {
+      el.textContent = ZOOM_HINT;
+      return;
+    }
+    const [t0, t1] = [u.posToVal(u.select.left, "x"), u.posToVal(u.select.left + u.select.width, "x")];
+    el.textContent = `time plots zoomed to ${fmt(t0, 2)}–${fmt(t1, 2)} s: ${UNZOOM_HINT}`;
   }
 
   function makeTimePlots(info) {
@@ -281,7 +371,8 @@
     ];
     state.plots = {
       ec: makeTimePlot("plot-ec", "e_C (mm)",
-        [{ key: "e_c", label: "e_C (mm)", colour: COLOURS.a, digits: 3 }], bandLines),
+        [{ key: "e_c", label: "e_C (mm)", colour: COLOURS.a, digits: 3 }], bandLines, null,
+        band === null ? null : ecRange(band)),
       speed: makeTimePlot("plot-speed", "speed (m/s)", [
         { key: "speed", label: "|ẋ| (m/s)", colour: COLOURS.a, digits: 4 },
         { key: "v_speed", label: "|v(x)| (m/s)", colour: COLOURS.ref, digits: 4 },
@@ -347,20 +438,29 @@
       this.info = info;
       this.arrows = info.arrows || [];
       this.contour = info.contour || [];
-      // The workspace when the configuration gives one (a path outside it is clipped); else
-      // what the contour and arrows cover, grown to hold the path (never shrunk: no jitter).
-      const geometry = [...this.contour, ...this.arrows];
-      this.fixed = info.workspace_m
+      const links = info.link_lengths_m;
+      this.links = Array.isArray(links) && links.length === 2 && links.every(Number.isFinite)
+        ? links : null;
+      this.workspace = info.workspace_m
         ? { x: info.workspace_m.x1.slice(), y: info.workspace_m.x2.slice() } : null;
-      this.initial = this.fixed || boxOf(geometry.map((p) => p[0]), geometry.map((p) => p[1]));
+      // The workspace when the configuration gives one, else what the contour and arrows cover.
+      const geometry = [...this.contour, ...this.arrows];
+      const drawn = this.workspace
+        || boxOf(geometry.map((p) => p[0]), geometry.map((p) => p[1]));
+      // Without the arm's links: the workspace, fixed (a path outside it is clipped), or the
+      // geometry grown to hold the path. With them: that and the arm's base, grown to hold the
+      // arm and the path. Never shrunk: no jitter.
+      this.fixed = this.links ? null : this.workspace;
+      this.initial = this.links && drawn
+        ? boxOf([drawn.x[0], drawn.x[1], 0], [drawn.y[0], drawn.y[1], 0]) : drawn;
       this.placeholder = !this.initial; // nothing to go by until the path comes
       this.bounds = this.initial || { x: [0, 1], y: [0, 1] };
       this.background = document.createElement("canvas");
       this.margin = { left: 56, right: 12, top: 10, bottom: 40 };
       // Arrows as long as a fraction of the grid's spacing at the fastest point of the field.
       const n = Math.max(Math.sqrt(this.arrows.length), 1);
-      const spacing = Math.max(this.bounds.x[1] - this.bounds.x[0],
-        this.bounds.y[1] - this.bounds.y[0]) / n;
+      const grid = drawn || this.bounds;
+      const spacing = Math.max(grid.x[1] - grid.x[0], grid.y[1] - grid.y[0]) / n;
       const vmax = Math.max(...this.arrows.map((a) => Math.hypot(a[2], a[3])), 1e-12);
       this.arrowScale = (ARROW_FILL * spacing) / vmax; // s: m/s -> m
       this.resize();
@@ -438,6 +538,14 @@
       ctx.fillText("x2 (m)", 0, 0);
       ctx.restore();
 
+      if (this.workspace && !this.fixed) { // the frame is not the workspace: it is drawn
+        const [[wx0, wx1], [wy0, wy1]] = [this.workspace.x, this.workspace.y];
+        ctx.save();
+        ctx.strokeStyle = COLOURS.workspace;
+        ctx.setLineDash([6, 4]);
+        ctx.strokeRect(this.px(wx0), this.py(wy1), (wx1 - wx0) * this.scale, (wy1 - wy0) * this.scale);
+        ctx.restore();
+      }
       ctx.strokeStyle = COLOURS.arrow;
       ctx.fillStyle = COLOURS.arrow;
       for (const [ax, ay, vx, vy] of this.arrows) {
@@ -480,9 +588,46 @@
       this.resize();
     }
 
-    draw(xs, ys) {
+    // The arm at the newest sample: base, elbow and tip (m), from its joint angles and the link
+    // lengths (q1 from the downward vertical, q2 relative to link 1: vfc_hil.control.model).
+    armAt(q1s, q2s) {
+      const n = q1s.length;
+      if (!this.links || !n) return null;
+      const [q1, q2] = [q1s[n - 1], q2s[n - 1]];
+      if (!Number.isFinite(q1) || !Number.isFinite(q2)) return null;
+      const [l1, l2] = this.links;
+      const elbow = [l1 * Math.sin(q1), -l1 * Math.cos(q1)];
+      const tip = [elbow[0] + l2 * Math.sin(q1 + q2), elbow[1] - l2 * Math.cos(q1 + q2)];
+      return [[0, 0], elbow, tip];
+    }
+
+    drawArm(ctx, at) {
+      ctx.strokeStyle = COLOURS.link;
+      ctx.fillStyle = COLOURS.link;
+      ctx.lineWidth = LINK_WIDTH_PX;
+      ctx.lineCap = "round";
+      ctx.lineJoin = "round";
+      ctx.beginPath();
+      at.forEach(([x, y], i) => (i === 0 ? ctx.moveTo(x, y) : ctx.lineTo(x, y)));
+      ctx.stroke();
+      const [base, elbow] = at;
+      ctx.fillRect(base[0] - BASE_HALF_PX, base[1] - BASE_HALF_PX, 2 * BASE_HALF_PX, 2 * BASE_HALF_PX);
+      ctx.fillStyle = COLOURS.background;
+      ctx.lineWidth = LINK_WIDTH_PX / 2;
+      ctx.beginPath();
+      ctx.arc(elbow[0], elbow[1], ELBOW_RADIUS_PX, 0, 2 * Math.PI);
+      ctx.fill();
+      ctx.stroke();
+    }
+
+    draw(xs, ys, q1s, q2s) {
+      const arm = this.armAt(q1s, q2s);
       if (!this.fixed) {
-        const box = boxOf(xs, ys);
+        let box = boxOf(xs, ys);
+        if (arm) {
+          const held = boxOf(arm.map((p) => p[0]), arm.map((p) => p[1]));
+          box = box ? union(box, held) : held;
+        }
         if (box && (this.placeholder || !within(box, this.bounds))) {
           this.bounds = this.placeholder ? box : union(this.bounds, box);
           this.placeholder = false;
@@ -496,6 +641,7 @@
       ctx.drawImage(this.background, 0, 0);
       ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
       const n = xs.length;
+      const armPx = n && arm ? arm.map(([x, y]) => [this.px(x), this.py(y)]) : null;
       if (n) {
         ctx.save();
         ctx.beginPath();
@@ -509,13 +655,17 @@
         ctx.moveTo(this.px(xs[0]), this.py(ys[0]));
         for (let i = 1; i < n; i += 1) ctx.lineTo(this.px(xs[i]), this.py(ys[i]));
         ctx.stroke();
+        if (armPx) this.drawArm(ctx, armPx);
         ctx.fillStyle = COLOURS.tip;
         ctx.beginPath();
-        ctx.arc(this.px(xs[n - 1]), this.py(ys[n - 1]), 4, 0, 2 * Math.PI);
+        ctx.arc(this.px(xs[n - 1]), this.py(ys[n - 1]), TIP_RADIUS_PX, 0, 2 * Math.PI);
         ctx.fill();
         ctx.restore();
       }
       this.el.dataset.points = String(n);
+      // For a reader of the DOM (the tests): the arm drawn, in m and in CSS pixels of the canvas.
+      this.el.dataset.arm = arm ? JSON.stringify(arm) : "";
+      this.el.dataset.armPx = armPx ? JSON.stringify(armPx) : "";
     }
   }
 
@@ -546,7 +696,8 @@
       p.plot.setData([t, ...p.keys.map((k) => r[k].view(from))], !state.zoomed);
       p.el.dataset.points = String(t.length);
     }
-    state.xy.draw(r.x1.view(from), r.x2.view(from));
+    state.xy.draw(r.x1.view(from), r.x2.view(from), r.q1.view(from), r.q2.view(from));
+    showEcRange();
     // samples.csv has no lateness: a replay of a run directory without telemetry.csv.
     $("lateness-note").hidden = !t.length || r.lateness.view(from).some(Number.isFinite);
   }
@@ -572,6 +723,9 @@
       const ring = r[key];
       for (let i = 0; i < n; i += 1) ring.push(src[i] == null ? NaN : src[i] * factor);
     }
+    noteApproachEnd(m.t, m.e_c || []);
+    state.counts = { received: m.received, shown: m.shown };
+    showCounts();
     $("received").textContent = count(m.received);
     $("shown").textContent = count(m.shown);
     $("dropped-before").textContent = count(m.dropped_before);
@@ -611,9 +765,34 @@
     misses.textContent = count(s.deadline_misses);
     misses.dataset.warn = String(Boolean(s.deadline_misses));
     $("published").textContent = count(s.published);
+    showCounts();
     $("status-dropped").textContent = count(s.dropped);
     $("status-dropped").dataset.warn = String(s.dropped > 0);
     $("events-dropped").textContent = count(s.events_dropped);
+  }
+
+  // The counts in a sentence that says what they count: a replay's samples were read from the
+  // run's samples.csv, a live view's received over Zenoh; this page is shown 1 in `stride`.
+  function showCounts() {
+    const c = state.counts;
+    const info = state.info;
+    if (!c) return;
+    const k = info.stride;
+    const replay = info.mode === "replay";
+    let rate = "";
+    if (k === 1) rate = " (every one)";
+    else if (Number.isInteger(k) && replay) {
+      rate = ` (1 in ${k} cycles: at most view.replay_max_points ${info.max_points})`;
+    } else if (Number.isInteger(k)) {
+      rate = ` (1 in ${k} cycles: view.display_rate_hz ${info.display_rate_hz})`;
+    }
+    const where = replay ? "read from the run's samples.csv" : "received by the view";
+    let text = `${count(c.received)} samples ${where}, ${count(c.shown)} shown here${rate}.`;
+    const published = state.status ? state.status.published : null;
+    if (replay && Number.isInteger(published)) {
+      text += ` The service published ${published} over Zenoh during the run.`;
+    }
+    $("counts").textContent = text;
   }
 
   // What depends on whether the service is still there: the state, the drives, the stop.
@@ -713,6 +892,9 @@
 
   function clearAll() {
     for (const ring of Object.values(state.rings)) ring.clear();
+    state.approachEnd = null;
+    state.counts = null;
+    $("counts").textContent = NO_VALUE;
     state.events.length = 0;
     $("events").replaceChildren();
     state.clientDropped = 0;
@@ -811,12 +993,14 @@
     showControls();
     button.addEventListener("click", stop);
     if (info.mode === "replay") {
+      for (const [id, text] of Object.entries(REPLAY_LABELS)) $(`${id}-label`).textContent = text;
       state.gone = true;
       $("alive").dataset.alive = "replay";
       $("alive").textContent = "service: (replay)";
     }
     state.xy = new XYPlot($("plot-xy"), info);
     makeTimePlots(info);
+    setZoomed(false);
     requestDraw(true);
     openStream();
   }
