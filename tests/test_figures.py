@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 import yaml
 from matplotlib.axes import Axes
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Rectangle
+from matplotlib.patches import FancyArrow, Rectangle
 from matplotlib.quiver import Quiver
 
 from vfc_hil.config import load_config
@@ -28,6 +29,7 @@ from vfc_hil.runs.figures import (
     FIELD_AX,
     PATH_AX,
     PATH_PNG,
+    RUN_COLORS,
     SPEED_AX,
     SPEED_PNG,
     STEADY_STATE_AX,
@@ -37,6 +39,7 @@ from vfc_hil.runs.figures import (
     FigureError,
     _unique_labels,
     build_figures,
+    flywheel_figure,
     load_run,
     write_figures,
     write_overlay,
@@ -243,7 +246,7 @@ def test_truncated_last_line(tmp_path: Path) -> None:
 def test_load_run_names_and_window(tmp_path: Path) -> None:
     run = load_run(_make_run(tmp_path, "run_id", _summary("two_loop", mode="lockstep",
                                                           command="run")))  # fmt: skip
-    assert run.name == "two-loop VFC (run, lockstep)"
+    assert run.name == "two-loop VFC (over CAN, lockstep)"
     assert run.samples["t"].shape == (N_ROWS,)
     assert run.window is not None
     assert (run.window.start_s, run.window.end_s) == (FROM_S, run.samples["t"][-1])
@@ -285,9 +288,9 @@ def test_unique_labels(tmp_path: Path) -> None:
         load_run(_make_run(tmp_path, "d")),
     ]
     assert _unique_labels(runs) == [
-        "two-loop VFC (simulate) (a)",
-        "two-loop VFC (simulate) (b)",
-        "inverse-dynamics VFC (simulate)",
+        "two-loop VFC (offline simulation) (a)",
+        "two-loop VFC (offline simulation) (b)",
+        "inverse-dynamics VFC (offline simulation)",
         "d",
     ]
 
@@ -379,7 +382,7 @@ def test_velocity_field_figure(tmp_path: Path) -> None:
     assert (x[:, 0].min(), x[:, 0].max(), x[:, 1].min(), x[:, 1].max()) == pytest.approx(
         (0.0, 0.75, -0.1, 0.65)  # over the workspace box
     )
-    assert "inverse-dynamics VFC (simulate)" in _line_labels(ax)  # the tip's path on it
+    assert "inverse-dynamics VFC (offline simulation)" in _line_labels(ax)  # the tip's path on it
     assert "desired contour" in _line_labels(ax)
     assert ax.get_title().startswith("Velocity field (circle r = 0.2 m, $V_0$ = 0.25 m/s")
 
@@ -396,8 +399,7 @@ def test_a_run_stopped_before_its_steady_state(tmp_path: Path) -> None:
     figs = _figures(_make_run(tmp_path, "stopped", summary, rows=rows))
     assert _labels(figs[CONTOUR_ERROR_PNG]) == {WHOLE_RUN_AX}
     assert _labels(figs[PATH_PNG]) == {PATH_AX}
-    whole = _ax(figs, CONTOUR_ERROR_PNG, WHOLE_RUN_AX)
-    assert whole.get_title().splitlines()[-1] == f"no steady state: {note}"
+    assert _titles({"": figs[CONTOUR_ERROR_PNG]})[0].endswith(f" no steady state: {note}")
     for name, label in [(CONTOUR_ERROR_PNG, WHOLE_RUN_AX), (SPEED_PNG, SPEED_AX),
                         (TORQUES_PNG, "tau1"), (TORQUES_PNG, "tau2")]:  # fmt: skip
         assert _xy(_line(_ax(figs, name, label), "stop at 3.00 s"))[0].tolist() == [3.0, 3.0]
@@ -429,9 +431,11 @@ def test_a_run_overlaid_with_its_recording(tmp_path: Path) -> None:
     assert _ax(figs, PATH_PNG, AROUND_AX).get_ylim() == (lo, hi)
     whole = _ax(figs, CONTOUR_ERROR_PNG, WHOLE_RUN_AX)
     assert _line_labels(whole)[:1] == ["band ±5 mm"]
-    assert "inverse-dynamics VFC (simulate)" in _line_labels(whole)
-    assert "inverse-dynamics VFC (record)" in _line_labels(whole)
-    assert whole.get_title() == "Contouring error: inverse-dynamics VFC: simulate vs record"
+    assert "inverse-dynamics VFC (offline simulation)" in _line_labels(whole)
+    assert "inverse-dynamics VFC (recorded telemetry)" in _line_labels(whole)
+    assert _titles({"": figs[CONTOUR_ERROR_PNG]}) == [
+        "Contouring error: inverse-dynamics VFC: offline simulation vs recorded telemetry"
+    ]
 
 
 def test_a_recording_alone(tmp_path: Path) -> None:
@@ -444,7 +448,8 @@ def test_a_recording_alone(tmp_path: Path) -> None:
     assert [p.name for p in paths] == list(OVERLAY_FIGURES)
     figs = _figures(rec)
     path = _ax(figs, PATH_PNG, PATH_AX)
-    assert _line_labels(path) == ["inverse-dynamics VFC (record)", "start", "stop at 7.50 s"]
+    assert _line_labels(path) == [
+        "inverse-dynamics VFC (recorded telemetry)", "start", "stop at 7.50 s"]  # fmt: skip
     assert not path.patches
     assert not path.collections
     assert path.get_title().splitlines()[-1] == (
@@ -463,10 +468,10 @@ def test_overlay_titles_say_what_is_compared(tmp_path: Path) -> None:
     c = _make_run(tmp_path, "c", _summary("two_loop", command="run", mode="realtime"))
     d = _make_run(tmp_path, "ideal", _summary("two_loop"))
     cases = [
-        ((a, b), "inverse-dynamics VFC vs two-loop VFC (simulate)"),
-        ((c, b), "two-loop VFC: run, real time vs simulate"),
-        ((b, d), "two-loop VFC (simulate): b vs ideal"),
-        ((a, c), "inverse-dynamics VFC (simulate) vs two-loop VFC (run, real time)"),
+        ((a, b), "inverse-dynamics VFC vs two-loop VFC (offline simulation)"),
+        ((c, b), "two-loop VFC: over CAN, real time vs offline simulation"),
+        ((b, d), "two-loop VFC (offline simulation): b vs ideal"),
+        ((a, c), "inverse-dynamics VFC (offline simulation) vs two-loop VFC (over CAN, real time)"),
     ]
     for dirs, compared in cases:
         figs = _figures(*dirs)
@@ -476,8 +481,8 @@ def test_overlay_titles_say_what_is_compared(tmp_path: Path) -> None:
     legend = _ax(_figures(a, c), SPEED_PNG, SPEED_AX).get_legend()
     assert legend is not None
     assert [t.get_text() for t in legend.get_texts()][-2:] == [
-        "inverse-dynamics VFC (simulate)",
-        "two-loop VFC (run, real time)",
+        "inverse-dynamics VFC (offline simulation)",
+        "two-loop VFC (over CAN, real time)",
     ]
 
 
@@ -495,3 +500,88 @@ def test_a_run_killed_before_its_summary_gets_the_summary_s_whole_laps(tmp_path:
     assert window is not None
     assert [window.start_s, window.end_s] == said["steady_state_window_s"]
     assert window.laps == said["steady_state_laps"] == 1
+
+
+# --- the figures' words and looks ----------------------------------------------------------
+
+COMMAND_WORDS = ("simulate", "record)", "(run", ": run", "run, ")  # what made a run, not what it is
+
+
+def _legend_texts(fig: Figure) -> list[list[str]]:
+    return [
+        [t.get_text() for t in leg.get_texts()]
+        for ax in fig.axes
+        if (leg := ax.get_legend()) is not None
+    ]
+
+
+def test_titles_and_legends_say_what_the_runs_are_not_which_command_made_them(
+    tmp_path: Path,
+) -> None:
+    """Three runs, two steady-state windows: one legend entry shades them both; the band is
+    a grey of its own, no run's colour; the direction of travel is an arrow in the legend; every
+    legend beside its axes, over no data."""
+    a = _make_run(tmp_path, "a", _summary("inverse_dynamics"))
+    b = _make_run(tmp_path, "b", _summary("two_loop", command="run", mode="lockstep",
+                                          steady_state_window_s=[6.0, 8.5],
+                                          steady_state_laps=1), gain=2.0)  # fmt: skip
+    c = _make_run(tmp_path, "c", _summary("passive", command="run", mode="realtime"), gain=0.5)
+    figs = _figures(a, b, c)
+    names = [
+        "inverse-dynamics VFC (offline simulation)",
+        "two-loop VFC (over CAN, lockstep)",
+        "passive VFC (over CAN, real time)",
+    ]
+    compared = " vs ".join(names)
+    assert _titles(figs) == [
+        f"{what}: {compared}"
+        for what in ("Contouring error", "Tip path", "Tip speed", "Joint torques")
+    ]
+    texts = [t for fig in figs.values() for leg in _legend_texts(fig) for t in leg]
+    texts += _titles(figs)
+    for text in texts:
+        assert not any(word in text for word in COMMAND_WORDS), text
+    windows = "steady state 5-9.995 s; 6-8.5 s, 1 lap"
+    for name in (CONTOUR_ERROR_PNG, SPEED_PNG):
+        (said, *_) = _legend_texts(figs[name])
+        assert [t for t in said if "steady state" in t] == [windows], said
+    whole = _ax(figs, CONTOUR_ERROR_PNG, WHOLE_RUN_AX)
+    assert _legend_texts(figs[CONTOUR_ERROR_PNG])[0] == [
+        windows, "band ±5 mm", names[0], "settled at 1.50 s", names[1], "settled at 1.50 s",
+        names[2], "settled at 1.50 s",
+    ]  # fmt: skip
+    band = to_rgba(_line(whole, "band ±5 mm").get_color())
+    runs = {to_rgba(_line(whole, n).get_color()) for n in names}
+    assert len(runs) == 3
+    assert band not in runs | {to_rgba(c) for c in RUN_COLORS}
+    (steady_band, *_) = [ln for ln in _ax(figs, CONTOUR_ERROR_PNG, STEADY_STATE_AX).get_lines()
+                         if _xy(ln)[1].tolist() == [BAND_M * 1e3] * 2]  # fmt: skip
+    assert to_rgba(steady_band.get_color()) == band
+
+    path = _ax(figs, PATH_PNG, PATH_AX)
+    legend = path.get_legend()
+    assert legend is not None
+    entries = dict(zip([t.get_text() for t in legend.get_texts()], legend.legend_handles,
+                       strict=True))  # fmt: skip
+    arrow = entries["direction of travel (counter-clockwise)"]
+    assert isinstance(arrow, FancyArrow)  # not the filled box of matplotlib's own
+    assert to_rgba(arrow.get_facecolor()) == to_rgba("black")
+
+    for name, fig in figs.items():
+        fig.canvas.draw()
+        for ax in fig.axes:
+            leg = ax.get_legend()
+            if leg is not None:  # beside the axes: over none of its data
+                assert leg.get_window_extent().x0 >= ax.get_window_extent().x1, (name, ax)
+
+
+def test_the_flywheel_s_title_says_what_it_shows(tmp_path: Path) -> None:
+    run = load_run(_make_run(tmp_path, "passive", _summary("passive")))
+    t = run.samples["t"]
+    estimates = {"t": t, "cycle": run.samples["cycle"], "qd_f": 63.0 - 0.01 * t,
+                 "energy_j": 2000.0 - t, "arm_energy_j": 0.1 * np.sin(t)}  # fmt: skip
+    fig = flywheel_figure(run, estimates)
+    assert _titles({"": fig}) == ["Flywheel and energy: passive VFC (offline simulation)"]
+    assert _legend_texts(fig) == [
+        ["steady state 5-9.995 s", "augmented, from its start (2000 J)", "the arm's"]
+    ]

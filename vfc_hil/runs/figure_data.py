@@ -42,6 +42,8 @@ CONTROLLER_NAMES = {
     "passive": "passive VFC",
 }
 MODE_NAMES = {"realtime": "real time", "lockstep": "lockstep"}
+# What a run's figures are of, by the command that made it: said in titles and legends.
+SOURCE_NAMES = {"simulate": "offline simulation", "record": "recorded telemetry", "run": "over CAN"}
 # vfc_hil.cli.telemetry writes it; not imported from there, which would load zenoh.
 RECORDING_FILE = "recording.json"
 CIRCLE_KEYS = ("radius", "speed", "delta")  # of summary.json's field, beside its centre
@@ -69,7 +71,7 @@ class Run:
     samples: dict[str, FloatArray]
     summary: dict[str, Any] = field(default_factory=dict)
     controller: str | None = None  # the code name: inverse_dynamics, two_loop or passive
-    source: str | None = None  # for people: "simulate", "run, real time", "record"
+    source: str | None = None  # for people: "offline simulation", "over CAN, real time", ...
     field: VelocityField | None = None
     window: Window | None = None
     no_window: str | None = None  # why there is no steady state, when there is none
@@ -196,11 +198,14 @@ def _contour_from_summary(fld: Mapping[str, Any]) -> VelocityField | None:
 
 
 def _source(summary: Mapping[str, Any], recording: Mapping[str, Any]) -> str | None:
+    """How the run's samples came: by a simulation, over CAN (in real time or lockstep), or
+    from a service's telemetry."""
     command = _text(summary.get("command")) or _text(recording.get("command"))
-    if command == "run":
-        mode = _text(summary.get("mode"))
-        return f"run, {MODE_NAMES.get(mode, mode)}" if mode else "run"
-    return command
+    if command is None:
+        return None
+    words = SOURCE_NAMES.get(command, command)
+    mode = _text(summary.get("mode")) if command == "run" else None
+    return f"{words}, {MODE_NAMES.get(mode, mode)}" if mode else words
 
 
 def _recorded_stop(recording: Mapping[str, Any]) -> float | None:

@@ -21,14 +21,17 @@ import math
 import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Final, Literal
 
 import numpy as np
 import numpy.typing as npt
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
+from matplotlib.legend import Legend
+from matplotlib.offsetbox import DrawingArea
+from matplotlib.patches import FancyArrow, Rectangle
+from matplotlib.quiver import Quiver
 
 from ..control.contour_field import ContourField
 from ..control.field_grid import contour_points, field_arrows, field_box
@@ -50,7 +53,6 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
-LegendPlace = Literal["best", "lower right", "upper right", "outside"]
 
 CONTOUR_ERROR_PNG = "contour_error.png"
 PATH_PNG = "path.png"
@@ -72,8 +74,9 @@ TORQUE_AXES = ("tau1", "tau2")
 
 # --- styling -------------------------------------------------------------------------------
 DPI = 120
-FIG_SIZE_IN: tuple[float, float] = (6.4, 4.0)  # time plots (width, height) in inches
-TWO_PANEL_FIG_SIZE_IN: tuple[float, float] = (6.4, 5.6)  # two stacked time plots
+# Time plots (width, height) in inches, as wide as the x1-x2 plots: their legends are beside too.
+FIG_SIZE_IN: tuple[float, float] = (8.0, 4.0)
+TWO_PANEL_FIG_SIZE_IN: tuple[float, float] = (8.0, 5.6)  # two stacked time plots
 PATH_FIG_SIZE_IN: tuple[float, float] = (8.0, 5.4)  # equal-aspect x1-x2 plot, legend beside
 PATH_TWO_PANEL_FIG_SIZE_IN: tuple[float, float] = (8.0, 7.6)  # the path over e_C(angle)
 PATH_HEIGHT_RATIOS = (2.6, 1.0)
@@ -83,7 +86,7 @@ REFERENCE_COLOR = "0.35"
 CONTOUR_COLOR = "black"
 CONTOUR_STYLE = "--"
 ZERO_LINE_COLOR = "0.75"
-BAND_COLOR = "tab:green"
+BAND_COLOR = "0.2"  # a grey of its own: no run's colour (RUN_COLORS), nor the other references'
 BAND_STYLE = ":"
 SETTLE_STYLE = ":"
 LIMIT_COLOR = "tab:red"
@@ -112,10 +115,14 @@ ANGLE_TICK_DEG = 45
 GRID_ALPHA = 0.3
 REFERENCE_ZORDER = 3.0  # desired contour and markers above the measured path (lines: 2)
 LEGEND_FONT_SIZE = 7.5
-OUTSIDE: Final = "outside"  # legend to the right of its axes (the x1-x2 plots have no free corner)
+# The legend's arrow for a quiver's entry, of the legend's handle box: its shaft's width and its
+# head's width and length.
+LEGEND_ARROW_WIDTH = 0.15
+LEGEND_ARROW_HEAD_WIDTH = 0.7
+LEGEND_ARROW_HEAD_LENGTH = 0.35
 TITLE_FONT_SIZE = 10.0
-TITLE_WRAP_CHARS = 72
-NOTE_WRAP_CHARS = 88  # the notes under a title (why a panel is left out)
+TITLE_WRAP_CHARS = 64
+NOTE_WRAP_CHARS = 72  # the notes under a title (why a panel is left out)
 M_TO_MM = 1e3
 RAD_TO_DEG = 180.0 / math.pi
 
@@ -151,7 +158,7 @@ def _compared(runs: Sequence[Run], labels: Sequence[str]) -> str:
 
 def _title(ax: Axes, what: str, compared: str, notes: Sequence[str] = ()) -> None:
     """The title says what is compared; notes under it say what is left out and why."""
-    head = textwrap.fill(f"{what}: {compared}", TITLE_WRAP_CHARS)
+    head = textwrap.fill(f"{what}: {compared}", TITLE_WRAP_CHARS, break_on_hyphens=False)
     ax.set_title("\n".join([head, *notes]), fontsize=TITLE_FONT_SIZE)
 
 
@@ -161,6 +168,7 @@ def _steady_notes(runs: Sequence[Run], labels: Sequence[str]) -> list[str]:
         textwrap.fill(
             f"no steady state{'' if single else f' of {label}'}: {run.no_window}",
             NOTE_WRAP_CHARS,
+            break_on_hyphens=False,
         )
         for run, label in zip(runs, labels, strict=True)
         if run.window is None
@@ -182,42 +190,70 @@ def _style(ax: Axes, xlabel: str, ylabel: str) -> None:
     ax.grid(True, alpha=GRID_ALPHA)
 
 
-def _legend(ax: Axes, loc: LegendPlace = "best") -> None:
-    """A fixed place where the data leaves room: "best" costs a pass over every point."""
+class _ArrowHandler:
+    """A quiver's legend entry as an arrow in its colour (matplotlib's own is a filled box)."""
+
+    def legend_artist(
+        self, legend: Legend, orig_handle: Artist, fontsize: float, handlebox: DrawingArea
+    ) -> FancyArrow:
+        assert isinstance(orig_handle, Quiver)
+        x0, y0 = handlebox.xdescent, handlebox.ydescent
+        w, h = handlebox.width, handlebox.height
+        arrow = FancyArrow(
+            x0,
+            y0 + h / 2,
+            w,
+            0.0,
+            width=LEGEND_ARROW_WIDTH * h,
+            head_width=LEGEND_ARROW_HEAD_WIDTH * h,
+            head_length=LEGEND_ARROW_HEAD_LENGTH * w,
+            length_includes_head=True,
+            color=orig_handle.get_facecolor()[0],
+            transform=handlebox.get_transform(),
+        )
+        handlebox.add_artist(arrow)
+        return arrow
+
+
+def _legend(ax: Axes) -> None:
+    """Beside the axes, where it hides no data whatever the runs drew (loc="best" can find no
+    free corner in an overlay, and costs a pass over every point)."""
     if not ax.get_legend_handles_labels()[0]:
         return
-    if loc == OUTSIDE:
-        ax.legend(
-            fontsize=LEGEND_FONT_SIZE, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0
-        )
-    else:
-        ax.legend(fontsize=LEGEND_FONT_SIZE, loc=loc)
+    ax.legend(
+        fontsize=LEGEND_FONT_SIZE,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        borderaxespad=0,
+        handler_map={Quiver: _ArrowHandler()},
+    )
 
 
 def _colors(runs: Sequence[Run]) -> list[str]:
     return [RUN_COLORS[i % len(RUN_COLORS)] for i in range(len(runs))]
 
 
-def _window_label(w: Window, guessed: bool) -> str:
+def _span_words(w: Window, guessed: bool) -> str:
     laps = "" if w.laps is None else f", {counted(w.laps, 'lap')}"
     default = " (the default window)" if guessed else ""
-    return f"steady state {w.start_s:g}-{w.end_s:.4g} s{laps}{default}"
+    return f"{w.start_s:g}-{w.end_s:.4g} s{laps}{default}"
 
 
 def _draw_windows(ax: Axes, runs: Sequence[Run]) -> None:
-    drawn: set[tuple[float, float]] = set()
+    """Each run's steady-state window once, shaded alike: one legend entry names them all."""
+    spans: dict[tuple[float, float], str] = {}
     for run in runs:
         w = run.window
-        if w is None or (w.start_s, w.end_s) in drawn:
-            continue
-        drawn.add((w.start_s, w.end_s))
+        if w is not None and (w.start_s, w.end_s) not in spans:
+            spans[(w.start_s, w.end_s)] = _span_words(w, run.window_guessed)
+    for i, (start, end) in enumerate(spans):
         ax.axvspan(
-            w.start_s,
-            w.end_s,
+            start,
+            end,
             color=WINDOW_COLOR,
             alpha=WINDOW_ALPHA,
             linewidth=0,
-            label=_window_label(w, run.window_guessed),
+            label=f"steady state {'; '.join(spans.values())}" if i == 0 else None,
         )
 
 
@@ -493,13 +529,13 @@ def contour_error_figure(runs: Sequence[Run], labels: Sequence[str]) -> Figure:
         whole, steady = fig.subplots(2, 1)
         steady.set_label(STEADY_STATE_AX)
         _draw_steady_state(steady, runs, y_range)
-        _legend(steady, "lower right")
+        _legend(steady)
     else:
         whole = fig.subplots()
     whole.set_label(WHOLE_RUN_AX)
     _draw_whole_run(whole, runs, labels)
     _title(whole, "Contouring error", _compared(runs, labels), _steady_notes(runs, labels))
-    _legend(whole, "lower right" if runs[0].samples["e_c"][0] <= 0.0 else "upper right")
+    _legend(whole)
     return fig
 
 
@@ -559,7 +595,7 @@ def path_figure(runs: Sequence[Run], labels: Sequence[str]) -> Figure:
         ax, low = fig.subplots(2, 1, height_ratios=PATH_HEIGHT_RATIOS)
         low.set_label(AROUND_AX)
         _draw_around(low, runs, y_range)
-        _legend(low, OUTSIDE)
+        _legend(low)
     else:
         fig = _new_figure(PATH_FIG_SIZE_IN)
         ax = fig.subplots()
@@ -573,7 +609,7 @@ def path_figure(runs: Sequence[Run], labels: Sequence[str]) -> Figure:
     if not any(r.field is not None for r in runs):
         notes.append("the contour is not known: no summary.json or config.yaml")
     _title(ax, "Tip path", _compared(runs, labels), notes)
-    _legend(ax, OUTSIDE)
+    _legend(ax)
     return fig
 
 
@@ -619,7 +655,7 @@ def velocity_field_figure(run: Run, label: str) -> Figure | None:
             f" {_direction(fld)})"
         )
     _title(ax, what, label)
-    _legend(ax, OUTSIDE)
+    _legend(ax)
     return fig
 
 
@@ -655,7 +691,7 @@ def speed_figure(runs: Sequence[Run], labels: Sequence[str]) -> Figure:
     _draw_stops(ax, runs, colors)
     _style(ax, "time t [s]", "tip speed $\\|\\dot{x}\\|$ [m/s]")
     _title(ax, "Tip speed", _compared(runs, labels))
-    _legend(ax, "lower right")
+    _legend(ax)
     return fig
 
 
@@ -741,7 +777,7 @@ def flywheel_figure(run: Run, estimates: dict[str, FloatArray]) -> Figure:
     bottom.plot(t, arm, linewidth=LINE_WIDTH, color=RUN_COLORS[1], label="the arm's")
     _style(bottom, "time t [s]", "kinetic energy [J]")
     _legend(bottom)
-    _title(top, "Passive VFC: flywheel and energy", run.name)
+    _title(top, "Flywheel and energy", run.name)
     return fig
 
 
