@@ -12,6 +12,7 @@
   const STOP_REASON = "stop button of vfc-hil view";
   const ZOOM_HINT = "time plots: drag across one to zoom all of them in time; double-click to "
     + "follow the data again";
+  const UNZOOM_HINT = "double-click a plot to follow the data again";
   // The telemetry counts of a replay, named for what they are there (index.html has the live
   // view's names).
   const REPLAY_LABELS = {
@@ -19,7 +20,6 @@
     published: "published during the run",
     missing: "cycles not in samples.csv",
   };
-  const UNZOOM_HINT = "double-click a plot to follow the data again";
   const TERMINAL_STATES = new Set(["completed", "stopped", "interrupted", "error"]);
   // A drive's state in the last status when it did not answer the stop (`answered_stop` false).
   const NO_ANSWER = "unknown (no answer to the stop)";
@@ -98,7 +98,8 @@
 
   // What a samples message carries, with the factor to the unit the page shows it in.
   const SERIES = {
-    t: 1, q1: 1, q2: 1, x1: 1, x2: 1, e_c: M_TO_MM, speed: 1, v_speed: 1, tau1: 1, tau2: 1, lateness: S_TO_US,
+    t: 1, q1: 1, q2: 1, x1: 1, x2: 1, e_c: M_TO_MM, speed: 1, v_speed: 1, tau1: 1, tau2: 1,
+    lateness: S_TO_US,
   };
 
   const $ = (id) => document.getElementById(id);
@@ -348,7 +349,8 @@
       el.textContent = ZOOM_HINT;
       return;
     }
-    const [t0, t1] = [u.posToVal(u.select.left, "x"), u.posToVal(u.select.left + u.select.width, "x")];
+    const { left, width } = u.select;
+    const [t0, t1] = [u.posToVal(left, "x"), u.posToVal(left + width, "x")];
     el.textContent = `time plots zoomed to ${fmt(t0, 2)}–${fmt(t1, 2)} s: ${UNZOOM_HINT}`;
   }
 
@@ -543,7 +545,8 @@
         ctx.save();
         ctx.strokeStyle = COLOURS.workspace;
         ctx.setLineDash([6, 4]);
-        ctx.strokeRect(this.px(wx0), this.py(wy1), (wx1 - wx0) * this.scale, (wy1 - wy0) * this.scale);
+        const s = this.scale;
+        ctx.strokeRect(this.px(wx0), this.py(wy1), (wx1 - wx0) * s, (wy1 - wy0) * s);
         ctx.restore();
       }
       ctx.strokeStyle = COLOURS.arrow;
@@ -611,7 +614,8 @@
       at.forEach(([x, y], i) => (i === 0 ? ctx.moveTo(x, y) : ctx.lineTo(x, y)));
       ctx.stroke();
       const [base, elbow] = at;
-      ctx.fillRect(base[0] - BASE_HALF_PX, base[1] - BASE_HALF_PX, 2 * BASE_HALF_PX, 2 * BASE_HALF_PX);
+      const side = 2 * BASE_HALF_PX;
+      ctx.fillRect(base[0] - BASE_HALF_PX, base[1] - BASE_HALF_PX, side, side);
       ctx.fillStyle = COLOURS.background;
       ctx.lineWidth = LINK_WIDTH_PX / 2;
       ctx.beginPath();
