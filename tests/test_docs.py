@@ -354,6 +354,7 @@ def test_every_command_the_readme_shows_runs(
             assert words[1] == f"{venv.group(1)}/bin/activate", line  # python -m venv makes it
         else:
             assert words[0] == "vfc-hil", f"the README shows {line!r}: teach this test to run it"
+            code: int | str | None
             try:
                 code = main(words[1:])
             except SystemExit as exc:  # --help
