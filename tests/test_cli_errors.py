@@ -68,8 +68,12 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
         (["simulate", "-c", ""], f"vfc-hil: error: --config: empty: a file or a shipped name "
          f"({SHIPPED})"),
         (["run", "-c", "arm", *QUICK, "--set", "bus.interface=nonesuch"],
-         "vfc-hil: error: arm.yaml (shipped): simulator.embedded: the embedded simulated arm "
-         "needs an in-process bus (bus.interface: vfc-inproc, or virtual), not 'nonesuch'; run "
+         "vfc-hil: error: --set: bus.interface: 'nonesuch' is not an in-process bus "
+         "(bus.interface: vfc-inproc, or virtual), which the embedded simulated arm needs; run "
+         "`firmware-sim --config FILE` beside the service"),
+        (["run", "-c", "arm-socketcan", *QUICK, "--set", "simulator.embedded=true"],
+         "vfc-hil: error: --set: simulator.embedded: the embedded simulated arm needs an "
+         "in-process bus (bus.interface: vfc-inproc, or virtual), not 'socketcan'; run "
          "`firmware-sim --config FILE` beside the service"),
         (["configs", "show", "nope"], f"vfc-hil: error: no shipped config 'nope' (shipped: "
          f"{SHIPPED})"),
@@ -87,10 +91,10 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          "vfc-hil: error: cannot write the CAN log /nonexistent/x.log: No such file or directory"),
         (["run", "-c", ARM, *QUICK, "--can-log", "bus.foo"], "vfc-hil: error: cannot write the "
          "CAN log bus.foo: No write support for unknown log format \".foo\""),
-        (["run", "-c", ARM, *QUICK, "--set", "bus.interface=nonesuch"],
-         f"vfc-hil: error: {ARM}: simulator.embedded: the embedded simulated arm needs an "
-         "in-process bus (bus.interface: vfc-inproc, or virtual), not 'nonesuch'; run "
-         "`firmware-sim --config FILE` beside the service"),
+        (["run", "-c", ARM, "--no-telemetry", "--set", "loop.period_s=0.001"],
+         "vfc-hil: error: --set: loop.period_s: (0.001 s) must be longer than "
+         "loop.feedback_timeout_s (0.002 s), or a late TPDO would pass for the next cycle's; "
+         "lower the timeout with the period"),
         (["monitor", "--zenoh-connect", "tcp/10.0.0.1:7447"], "vfc-hil: error: --zenoh-connect: "
          "zenoh.connect: endpoint 'tcp/10.0.0.1:7447' is not tcp/127.0.0.1:PORT: only loopback "
          "TCP is allowed here"),

@@ -89,110 +89,139 @@ def _in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
 # --- bad configuration files --------------------------------------------------------------
 BAD_FILES = [
     # unknown keys
-    pytest.param("bogus:\n  x: 1\n", "bogus", "unknown key", id="unknown-section"),
-    pytest.param("plant:\n  sub_steps: 4\n", "plant.sub_steps", "unknown key", id="unknown-key"),
+    pytest.param("bogus:\n  x: 1\n", "1:1", "bogus", "unknown key", id="unknown-section"),
+    pytest.param(
+        "plant:\n  sub_steps: 4\n", "2:3", "plant.sub_steps", "unknown key", id="unknown-key"
+    ),
     pytest.param(
         "controller:\n  inverse_dynamics:\n    kd: [1, 1]\n",
+        "3:5",
         "controller.inverse_dynamics.kd",
         "unknown key",
         id="unknown-deep-key",
     ),
-    pytest.param("arm:\n  masses: [1, 2]\n", "arm.masses", "unknown key", id="unknown-arm-key"),
+    pytest.param(
+        "arm:\n  masses: [1, 2]\n", "2:3", "arm.masses", "unknown key", id="unknown-arm-key"
+    ),
     # wrong types
     pytest.param(
         "loop:\n  period_s: fast\n",
+        "2:13",
         "loop.period_s",
         "must be a number, got 'fast'",
         id="string-for-number",
     ),
     pytest.param(
         'run:\n  duration_s: "20"\n',
+        "2:15",
         "run.duration_s",
         "must be a number, got '20'",
         id="quoted-number",
     ),
     pytest.param(
-        "loop:\n  period_s: true\n", "loop.period_s", "must be a number", id="bool-for-number"
+        "loop:\n  period_s: true\n",
+        "2:13",
+        "loop.period_s",
+        "must be a number",
+        id="bool-for-number",
     ),
     pytest.param(
         "plant:\n  coulomb_friction: 1\n",
+        "2:21",
         "plant.coulomb_friction",
         "must be true or false, got 1",
         id="number-for-bool",
     ),
     pytest.param(
         "field:\n  center_m: [0.3, 0.3, 0.1]\n",
+        "2:13",
         "field.center_m",
         "must be a list of 2 numbers",
         id="list-of-3-for-pair",
     ),
     pytest.param(
         "limits:\n  torque_nm: 150\n",
+        "2:14",
         "limits.torque_nm",
         "must be a list of 2 numbers, got 150",
         id="number-for-pair",
     ),
     pytest.param(
         "plant:\n  initial_q_deg: [45, ninety]\n",
+        "2:18",
         "plant.initial_q_deg",
         "must be a number, got 'ninety'",
         id="string-in-pair",
     ),
     pytest.param(
         "plant:\n  substeps: 4.5\n",
+        "2:13",
         "plant.substeps",
         "must be an integer, got 4.5",
         id="float-for-int",
     ),
     pytest.param(
-        "field:\n  radius_m: .nan\n", "field.radius_m", "must be finite", id="nan-for-number"
+        "field:\n  radius_m: .nan\n",
+        "2:13",
+        "field.radius_m",
+        "must be finite",
+        id="nan-for-number",
     ),
     pytest.param(
         "loop:\n  period_s: " + "9" * 400 + "\n",
+        "2:13",
         "loop.period_s",
         "must be finite",
         id="int-too-large-for-float",
     ),
-    pytest.param("loop: 0.0025\n", "loop", "must be a mapping", id="number-for-section"),
-    pytest.param("loop:\n  period_s: null\n", "loop.period_s", "missing", id="null-value"),
+    pytest.param("loop: 0.0025\n", "1:7", "loop", "must be a mapping", id="number-for-section"),
+    pytest.param("loop:\n  period_s: null\n", "2:13", "loop.period_s", "missing", id="null-value"),
     # the loop period
-    pytest.param("loop:\n  period_s: 0\n", "loop.period_s", "must be > 0", id="period-zero"),
     pytest.param(
-        "loop:\n  period_s: -0.0025\n", "loop.period_s", "must be > 0", id="period-negative"
+        "loop:\n  period_s: 0\n", "2:13", "loop.period_s", "must be > 0", id="period-zero"
+    ),
+    pytest.param(
+        "loop:\n  period_s: -0.0025\n", "2:13", "loop.period_s", "must be > 0", id="period-negative"
     ),
     # gains
     pytest.param(
         "controller:\n  inverse_dynamics:\n    kp: [[1, 2], [2, 1]]\n",
+        "3:9",
         "controller.inverse_dynamics.kp",
         "gain matrix must be positive definite, eigenvalues are -1 and 3",
         id="gain-not-positive-definite",
     ),
     pytest.param(
         "controller:\n  two_loop:\n    k: [[25, 1], [0, 25]]\n",
+        "3:8",
         "controller.two_loop.k",
         "gain matrix must be symmetric",
         id="gain-not-symmetric",
     ),
     pytest.param(
         "controller:\n  inverse_dynamics:\n    kv: [20, -20]\n",
+        "3:9",
         "controller.inverse_dynamics.kv",
         "must be positive definite, eigenvalues are -20 and 20",
         id="gain-negative-diagonal",
     ),
     pytest.param(
         "controller:\n  two_loop:\n    kp: [250, 0]\n",
+        "3:9",
         "controller.two_loop.kp",
         "must be positive definite, eigenvalues are 0 and 250",
         id="gain-semidefinite",
     ),
     pytest.param(
         "controller:\n  two_loop:\n    kv: [30, 30, 30]\n",
+        "3:9",
         "controller.two_loop.kv",
         "must be a diagonal [a, b] or a 2x2 matrix [[a, b], [c, d]]",
         id="gain-wrong-shape",
     ),
     pytest.param(
         "controller:\n  inverse_dynamics:\n    kp: [[2000, x], [0, 2000]]\n",
+        "3:9",
         "controller.inverse_dynamics.kp",
         "gain entries must be finite numbers, got 'x'",
         id="gain-string-entry",
@@ -200,6 +229,7 @@ BAD_FILES = [
     # choices
     pytest.param(
         "controller:\n  kind: pid\n",
+        "2:9",
         "controller.kind",
         "must be one of 'inverse_dynamics', 'two_loop', 'passive', got 'pid'",
         id="bad-controller-kind",
@@ -207,6 +237,7 @@ BAD_FILES = [
     pytest.param(
         # YAML 1.1 reads a bare `off` as false.
         "controller:\n  friction_compensation: off\n",
+        "2:26",
         "controller.friction_compensation",
         "must be one of 'viscous', 'none', 'adaptive', 'observer', got False",
         id="bare-off-is-false",
@@ -214,31 +245,36 @@ BAD_FILES = [
     pytest.param(
         "controller:\n  friction_compensation: adaptive\n  adaptive:\n    initial_nm: [8, 1]\n"
         "    max_nm: [7, 5]\n",
+        "4:17",
         "controller.adaptive.initial_nm",
-        "(8 N m, joint 1) must be at most controller.adaptive.max_nm (7 N m)",
+        "(8 N m, joint 1) must be at most controller.adaptive.max_nm (7 N m, joint 1)",
         id="adaptive-initial-above-max",
     ),
     pytest.param(
         "controller:\n  kind: two_loop\n  friction_compensation: adaptive\n  adaptive:\n"
         "    two_loop:\n      integral_weight: 30\n",
+        "6:24",
         "controller.adaptive.two_loop.integral_weight",
-        "(30 1/s) must be below the smallest eigenvalue of controller.two_loop.kv (30 1/s)",
+        "(30 1/s) must be below controller.two_loop.kv (smallest eigenvalue 30 1/s)",
         id="adaptive-weight-not-below-kv",
     ),
     pytest.param(
         "controller:\n  adaptive:\n    velocity_scale_rad_s: [0.003, 0]\n",
+        "3:27",
         "controller.adaptive.velocity_scale_rad_s",
         "must be > 0",
         id="adaptive-zero-velocity-scale",
     ),
     pytest.param(
         "controller:\n  adaptive:\n    inverse_dynamics:\n      gain: [-1, 15]\n",
+        "4:13",
         "controller.adaptive.inverse_dynamics.gain",
         "must be > 0",
         id="adaptive-negative-gain",
     ),
     pytest.param(
         "controller:\n  adaptive:\n    gamma: [1, 1]\n",
+        "3:5",
         "controller.adaptive.gamma",
         "unknown key",
         id="adaptive-unknown-key",
@@ -246,30 +282,35 @@ BAD_FILES = [
     pytest.param(
         "controller:\n  friction_compensation: observer\n  observer:\n"
         "    bandwidth_rad_s: [400, 50]\n",
+        "4:22",
         "controller.observer.bandwidth_rad_s",
         "(400 rad/s) times loop.period_s (0.0025 s) must be below 1",
         id="observer-bandwidth-too-high",
     ),
     pytest.param(
         "controller:\n  observer:\n    delay_cycles: -1\n",
+        "3:19",
         "controller.observer.delay_cycles",
         "must be >= 0",
         id="observer-negative-delay",
     ),
     pytest.param(
         "field:\n  direction: clockwise\n",
+        "2:14",
         "field.direction",
         "must be one of 'ccw', 'cw'",
         id="bad-direction",
     ),
     pytest.param(
         "plant:\n  actuation_delay_cycles: -1\n",
+        "2:27",
         "plant.actuation_delay_cycles",
         "must be >= 0",
         id="bad-delay",
     ),
     pytest.param(
         "plant:\n  actuation_delay_cycles: true\n",
+        "2:27",
         "plant.actuation_delay_cycles",
         "must be an integer, got True",
         id="bool-for-delay",
@@ -277,42 +318,49 @@ BAD_FILES = [
     # the simulated arm apart from the model
     pytest.param(
         "plant:\n  arm:\n    masses: [1, 2]\n",
+        "3:5",
         "plant.arm.masses",
         "unknown key (did you mean 'mass_kg'?); an arm parameter",
         id="unknown-plant-arm-key",
     ),
     pytest.param(
         "plant:\n  arm:\n    mass_kg: [1, 0]\n",
+        "3:14",
         "plant.arm.mass_kg",
         "must be > 0",
         id="plant-arm-zero-mass",
     ),
     pytest.param(
         "plant:\n  arm:\n    coulomb_friction_nm: [-1, 0]\n",
+        "3:26",
         "plant.arm.coulomb_friction_nm",
         "must be >= 0",
         id="plant-arm-negative-friction",
     ),
     pytest.param(
         "plant:\n  arm:\n    mass_kg: 3\n",
+        "3:14",
         "plant.arm.mass_kg",
         "must be a list of 2 numbers, got 3",
         id="plant-arm-not-a-pair",
     ),
     pytest.param(
         "plant:\n  arm:\n    name: other\n",
+        "3:5",
         "plant.arm.name",
         "unknown key; an arm parameter",
         id="plant-arm-takes-parameters-only",
     ),
     pytest.param(
         "plant:\n  friction:\n    model: lugre\n",
+        "3:12",
         "plant.friction.model",
         "must be one of 'coulomb', 'stribeck', got 'lugre'",
         id="unknown-friction-model",
     ),
     pytest.param(
         "plant:\n  friction:\n    model: stribeck\n    static_nm: [7, null]\n",
+        "4:16",
         "plant.friction.static_nm",
         "joint 1's static level (7 N m) is below its Coulomb level (7.17 N m, the plant's "
         "coulomb_friction_nm): Stribeck friction falls from the static level to the Coulomb level",
@@ -320,30 +368,35 @@ BAD_FILES = [
     ),
     pytest.param(
         "plant:\n  friction:\n    static_nm: [-1, null]\n",
+        "3:16",
         "plant.friction.static_nm",
         "must be >= 0, or null",
         id="negative-static",
     ),
     pytest.param(
         "plant:\n  friction:\n    static_ratio: 0.9\n",
+        "3:19",
         "plant.friction.static_ratio",
         "must be >= 1 (static friction is at least the Coulomb level)",
         id="static-ratio-below-one",
     ),
     pytest.param(
         "plant:\n  friction:\n    stribeck_velocity_rad_s: [0.01, 0]\n",
+        "3:30",
         "plant.friction.stribeck_velocity_rad_s",
         "must be > 0",
         id="zero-stribeck-velocity",
     ),
     pytest.param(
         "plant:\n  friction:\n    ripple_fraction: 1.5\n",
+        "3:22",
         "plant.friction.ripple_fraction",
         "must be in [0, 1] (the dry friction stays >= 0)",
         id="ripple-beyond-one",
     ),
     pytest.param(
         "plant:\n  friction:\n    ripple_cycles_per_rev: [12, 0]\n",
+        "3:28",
         "plant.friction.ripple_cycles_per_rev",
         "must be > 0",
         id="zero-ripple-cycles",
@@ -351,116 +404,147 @@ BAD_FILES = [
     # the arm
     pytest.param(
         "arm:\n  preset: puma560\n",
+        "2:11",
         "arm.preset",
         "unknown preset 'puma560' (one of: cicese, pelican)",
         id="unknown-preset",
     ),
     pytest.param(
         "arm:\n  preset: [cicese]\n",
+        "2:11",
         "arm.preset",
         "unknown preset ['cicese']",
         id="list-for-preset",
     ),
     pytest.param(
         "arm:\n  preset: null\n",
+        "2:11",
         "arm.link_length_m",
         "missing (no preset to take it from)",
         id="no-preset-nothing-given",
     ),
     pytest.param(
         "arm:\n  preset: null\n  link_length_m: [0.45, 0.45]\n  com_m: [0.09, 0.05]\n",
+        "2:11",
         "arm.mass_kg",
         "missing (no preset to take it from)",
         id="no-preset-some-given",
     ),
     pytest.param(
-        "arm:\n  mass_kg: [-23.9, 3.88]\n", "arm.mass_kg", "must be > 0", id="negative-mass"
+        "arm:\n  mass_kg: [-23.9, 3.88]\n", "2:12", "arm.mass_kg", "must be > 0", id="negative-mass"
     ),
     pytest.param(
         "arm:\n  viscous_friction_nms: [-1, 0]\n",
+        "2:25",
         "arm.viscous_friction_nms",
         "must be >= 0",
         id="negative-friction",
     ),
-    pytest.param("arm:\n  gravity_mps2: 0\n", "arm.gravity_mps2", "must be > 0", id="zero-gravity"),
     pytest.param(
-        'arm:\n  name: ""\n', "arm.name", "must be a non-empty string", id="empty-arm-name"
+        "arm:\n  gravity_mps2: 0\n", "2:17", "arm.gravity_mps2", "must be > 0", id="zero-gravity"
     ),
-    pytest.param("arm: cicese\n", "arm", "must be a mapping", id="string-for-arm"),
+    pytest.param(
+        'arm:\n  name: ""\n', "2:9", "arm.name", "must be a non-empty string", id="empty-arm-name"
+    ),
+    pytest.param("arm: cicese\n", "1:6", "arm", "must be a mapping", id="string-for-arm"),
     # the run
     pytest.param(
         "run:\n  duration_s: 5\n  duration_s: 6\n",
+        "3:3",
         "",
-        "line 3, column 3: invalid YAML: duplicate key 'duration_s'",
+        "invalid YAML: duplicate key 'duration_s'",
         id="duplicate-key",
     ),
     pytest.param(
         "run:\n  steady_state_from_s: -1\n",
+        "2:24",
         "run.steady_state_from_s",
         "must be >= 0",
         id="steady-state-negative",
     ),
     pytest.param(
-        "run:\n  log_chunk_rows: 0\n", "run.log_chunk_rows", "must be > 0", id="zero-chunk-rows"
+        "run:\n  log_chunk_rows: 0\n",
+        "2:19",
+        "run.log_chunk_rows",
+        "must be > 0",
+        id="zero-chunk-rows",
     ),
     # the file itself (no key path)
     pytest.param(
         "loop:\n  period_s: 0.0025\nplant:\n  initial_q_deg: [45, 90\n",
+        "5:1",
         "",
-        "line 5, column 1: invalid YAML: expected ',' or ']'",
+        "invalid YAML: expected ',' or ']'",
         id="bad-yaml-syntax",
     ),
     pytest.param(
         "loop:\n\tperiod_s: 0.0025\n",
+        "2:1",
         "",
-        "line 2, column 1: invalid YAML: found character '\\t'",
+        "invalid YAML: found character '\\t'",
         id="bad-yaml-tab",
     ),
     pytest.param(
         "loop:\n  period_s: 0.0025\n  period_s: [1\n",
+        "4:1",
         "",
-        "line 4, column 1: invalid YAML",
+        "invalid YAML",
         id="bad-yaml-unclosed-list",
     ),
     pytest.param(
-        "arm:\n  name: 2020-13-45\n", "", "invalid YAML: month must be in 1..12", id="bad-date"
+        "arm:\n  name: 2020-13-45\n", "", "", "invalid YAML: month must be in 1..12", id="bad-date"
     ),
     pytest.param(
         "- loop\n- plant\n",
+        "",
         "",
         "the top level must be a mapping of sections",
         id="top-level-list",
     ),
     pytest.param(
-        "just some text\n", "", "the top level must be a mapping of sections", id="top-level-str"
+        "just some text\n",
+        "",
+        "",
+        "the top level must be a mapping of sections",
+        id="top-level-str",
     ),
-    pytest.param(b"loop:\n  period_s: \xff\n", "", "cannot read", id="not-utf8"),
+    pytest.param(b"loop:\n  period_s: \xff\n", "", "", "cannot read", id="not-utf8"),
 ]
 
 
-@pytest.mark.parametrize(("text", "key", "fragment"), BAD_FILES)
+def _at(path: Path, place: str) -> str:
+    """The source an error names: the file, at `place` (line:column) where the key is."""
+    return f"{path}:{place}" if place else str(path)
+
+
+@pytest.mark.parametrize(("text", "place", "key", "fragment"), BAD_FILES)
 def test_bad_file_exits_2_with_one_line(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str | bytes, key: str, fragment: str
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    text: str | bytes,
+    place: str,
+    key: str,
+    fragment: str,
 ) -> None:
     path = _write(tmp_path, text)
     run_dir = tmp_path / "run"
     rc = _simulate(path, run_dir)
-    rest = _error_line(rc, capsys, run_dir, str(path), key)
+    rest = _error_line(rc, capsys, run_dir, _at(path, place), key)
     assert fragment in rest
     assert not (tmp_path / "runs").exists()
 
 
-@pytest.mark.parametrize(("text", "key", "fragment"), BAD_FILES)
+@pytest.mark.parametrize(("text", "place", "key", "fragment"), BAD_FILES)
 def test_bad_file_raises_config_error(
-    tmp_path: Path, text: str | bytes, key: str, fragment: str
+    tmp_path: Path, text: str | bytes, place: str, key: str, fragment: str
 ) -> None:
     path = _write(tmp_path, text)
     with pytest.raises(ConfigError) as info:
         load_config(path)
     err = info.value
-    assert (err.source, err.path) == (str(path), key)
+    assert (err.source, err.path) == (_at(path, place), key)
     assert fragment in err.message
-    assert str(err) == ": ".join(p for p in (str(path), key, err.message) if p)
+    assert str(err) == ": ".join(p for p in (_at(path, place), key, err.message) if p)
 
 
 def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -561,18 +645,18 @@ def test_set_repeated_on_the_command_line(
     assert _error_line(rc, capsys, run_dir, "--set", "loop.period_s") == "must be > 0"
 
 
-def test_a_gain_set_below_the_adaptive_weight_names_the_weight_and_the_set(
+def test_a_gain_set_below_the_adaptive_weight_names_the_gain_set(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The adaptive error's weight must stay below Kv: lowering Kv by --set is the mistake."""
+    """The adaptive error's weight must stay below Kv: lowering Kv by --set is the mistake, so
+    the error is about Kv, not about the weight the user left alone."""
     run_dir = tmp_path / "run"
     rc = _simulate(None, run_dir, "controller.friction_compensation=adaptive",
                    "controller.inverse_dynamics.kv=[20, 12]")  # fmt: skip
-    rest = _error_line(
-        rc, capsys, run_dir, "--set", "controller.adaptive.inverse_dynamics.integral_weight"
-    )
+    rest = _error_line(rc, capsys, run_dir, "--set", "controller.inverse_dynamics.kv")
     assert rest == (
-        "(15 1/s) must be below the smallest eigenvalue of controller.inverse_dynamics.kv (12 1/s)"
+        "(smallest eigenvalue 12 1/s) must be above "
+        "controller.adaptive.inverse_dynamics.integral_weight (15 1/s)"
     )
 
 
@@ -643,7 +727,7 @@ def test_file_mistake_is_blamed_on_the_file_despite_set(
     path = _write(tmp_path, "plant:\n  substeps: 0\n")
     run_dir = tmp_path / "run"
     rc = _simulate(path, run_dir, "loop.period_s=0.001")
-    assert _error_line(rc, capsys, run_dir, str(path), "plant.substeps") == "must be > 0"
+    assert _error_line(rc, capsys, run_dir, f"{path}:2:13", "plant.substeps") == "must be > 0"
 
 
 @pytest.mark.parametrize(
@@ -708,7 +792,8 @@ def test_missing_arm_parameter_is_blamed_on_who_chose_no_preset(tmp_path: Path) 
     path = _write(tmp_path, "arm:\n  preset: null\n")
     with pytest.raises(ConfigError) as info:
         load_config(path, ["arm.link_length_m=[0.45, 0.45]"])
-    assert (info.value.source, info.value.path) == (str(path), "arm.com_m")
+    # At the preset's place in the file: the key missing is not there.
+    assert (info.value.source, info.value.path) == (f"{path}:2:11", "arm.com_m")
 
 
 # --- good configurations ------------------------------------------------------------------
@@ -877,8 +962,9 @@ def test_set_of_a_mapping_merges_into_the_section() -> None:
     ("text", "overrides", "line"),
     [
         ("drives:\n  rated_torque_nm: [50, 5]\n", [],
-         "FILE: drives.rated_torque_nm: unknown key: it moved to cia402.rated_torque_nm"),
-        ("master:\n  node_id: 3\n", [], "FILE: master: unknown key: it moved to cia402.master"),
+         "FILE:2:3: drives.rated_torque_nm: unknown key: it moved to cia402.rated_torque_nm"),
+        ("master:\n  node_id: 3\n", [],
+         "FILE:1:1: master: unknown key: it moved to cia402.master"),
         ("", ["master.node_id=5"],
          "--set: master.node_id: unknown key: it moved to cia402.master.node_id"),
         ("", ["drives.sdo_timeout_s=1"],
@@ -914,16 +1000,39 @@ def test_stribeck_static_levels_default_to_a_ratio_of_the_plants_coulomb_level()
                              "plant.arm.coulomb_friction_nm=[4, 1]"])  # fmt: skip
     assert cfg.plant.friction.static_levels(cfg.plant_arm.coulomb_friction_nm) == (6.0, 2.0)
     # The check is against the plant's level, not the controller's (7.17, 1.734).
-    with pytest.raises(ConfigError, match="joint 2's static level \\(2 N m\\) is below"):
+    with pytest.raises(ConfigError, match=r"joint 2's Coulomb level \(2.5 N m, the plant's\) is"):
         load_config(None, ["plant.friction.model=stribeck", "plant.friction.static_nm=[null, 2]",
                            "plant.arm.coulomb_friction_nm=[4, 2.5]"])  # fmt: skip
 
 
-def test_a_static_level_below_coulomb_is_blamed_on_the_set_that_made_it() -> None:
+@pytest.mark.parametrize(
+    ("sets", "line"),
+    [
+        (["plant.friction.model=stribeck", "plant.friction.static_nm=[8, 2]",
+          "plant.arm.coulomb_friction_nm=[9, 1]"],
+         "--set: plant.arm.coulomb_friction_nm: joint 1's Coulomb level (9 N m, the plant's) is "
+         "above its static level (8 N m, plant.friction.static_nm): Stribeck friction falls from "
+         "the static level to the Coulomb level"),
+        (["plant.friction.model=stribeck", "plant.arm.coulomb_friction_nm=[9, 1]",
+          "plant.friction.static_nm=[8, 2]"],
+         "--set: plant.friction.static_nm: joint 1's static level (8 N m) is below its Coulomb "
+         "level (9 N m, the plant's coulomb_friction_nm): Stribeck friction falls from the static "
+         "level to the Coulomb level"),
+        (["plant.friction.static_nm=[8, 2]", "plant.arm.coulomb_friction_nm=[9, 1]",
+          "plant.friction.model=stribeck"],
+         "--set: plant.friction.static_nm: joint 1's static level (8 N m) is below its Coulomb "
+         "level (9 N m, the plant's coulomb_friction_nm): Stribeck friction falls from the static "
+         "level to the Coulomb level"),
+    ],
+)  # fmt: skip
+def test_a_static_level_below_coulomb_is_blamed_on_the_set_that_made_it(
+    sets: list[str], line: str
+) -> None:
+    """The key set last of those the check compares is named, and the message worded from it;
+    the model chosen last names the static level."""
     with pytest.raises(ConfigError) as err:
-        load_config(None, ["plant.friction.model=stribeck", "plant.friction.static_nm=[8, 2]",
-                           "plant.arm.coulomb_friction_nm=[9, 1]"])  # fmt: skip
-    assert (err.value.source, err.value.path) == ("--set", "plant.friction.static_nm")
+        load_config(None, sets)
+    assert str(err.value) == line
 
 
 @pytest.mark.parametrize(

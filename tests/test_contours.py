@@ -381,11 +381,16 @@ def test_each_kind_takes_its_own_keys() -> None:
         "--set: field.exponent: is a key of the superellipse only, and field.kind is circle "
         "(leave it out, or set it to null)"
     )
-    # arm.yaml names radius_m: another kind needs it unset.
+    # arm.yaml names radius_m: another kind needs it unset; the kind set is the change named.
     args = ["field.kind=ellipse", "field.semi_axes_m=[0.2, 0.1]"]
     assert _config_error(*args, path=CONFIGS / "arm.yaml") == (
-        f"{CONFIGS / 'arm.yaml'}: field.radius_m: is a key of the circle only, and field.kind is "
-        "ellipse (leave it out, or set it to null)"
+        "--set: field.kind: ellipse takes no field.radius_m, a key of the circle only (leave it "
+        "out, or set it to null)"
+    )
+    ellipse = CONFIGS / "ellipse.yaml"  # the file's kind, and the key another kind's
+    assert _config_error("field.radius_m=0.2", path=ellipse) == (
+        "--set: field.radius_m: is a key of the circle only, and field.kind is ellipse (leave it "
+        "out, or set it to null)"
     )
     load_config(CONFIGS / "arm.yaml", [*args, "field.radius_m=null"])
     assert _config_error("field.kind=superellipse", "field.semi_axes_m=[0.2, 0.1]",
@@ -449,8 +454,8 @@ def test_waypoints_from_a_csv_file_beside_the_config(
     monkeypatch.chdir(tmp_path)
     config.write_text("field:\n  kind: spline\n  waypoints_file: bad.csv\n")
     assert _config_error(path=config) == (  # ... a file's, relative to the file
-        f"{config}: field.waypoints_file: {tmp_path / 'shapes' / 'bad.csv'} line 3: expected two "
-        "numbers x1, x2 (m), got '0.4, oops'"
+        f"{config}:3:19: field.waypoints_file: {tmp_path / 'shapes' / 'bad.csv'} line 3: expected "
+        "two numbers x1, x2 (m), got '0.4, oops'"
     )
     both = "field.waypoints_m=[[0.2, 0.2], [0.5, 0.2], [0.5, 0.5], [0.2, 0.5]]"
     assert _config_error(both, path=tmp_path / "shapes" / "lobes.yaml").endswith("both are given")

@@ -160,7 +160,7 @@ def test_unknown_node_in_a_file_is_blamed_on_the_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_config(path)
     assert str(info.value) == (
-        f"{path}: simulator.inject: node 9 of 'encoder-glitch:9@0.0' is not a drive "
+        f"{path}:2:11: simulator.inject: node 9 of 'encoder-glitch:9@0.0' is not a drive "
         "(drives.node_ids: 1, 2)"
     )
 
@@ -259,11 +259,12 @@ def test_vfc_hil_run_with_an_injected_drive_fault_stops_at_its_cycle(tmp_path: P
 
 
 def test_node_ids_changed_on_the_command_line_are_blamed(tmp_path: Path) -> None:
+    """The node ids set are the mistake, not the file's fault that names the old ones."""
     path = tmp_path / "faults.yaml"
     path.write_text("simulator:\n  inject: ['encoder-glitch:2@0']\n")
     with pytest.raises(ConfigError) as info:
         load_config(path, ["drives.node_ids=[3, 4]"])
     assert str(info.value) == (
-        "--set: simulator.inject: node 2 of 'encoder-glitch:2@0.0' is not a drive "
-        "(drives.node_ids: 3, 4)"
+        "--set: drives.node_ids: (3, 4) leave 'encoder-glitch:2@0.0' of simulator.inject without "
+        "its drive"
     )

@@ -46,12 +46,12 @@ def test_arm_mit_is_the_cicese_arm_direct_drive_on_an_ak10_9_and_an_ak80_9_over_
         (["mit.ranges.t_max=[18, true]"], "mit.ranges: t_max: each is null (the preset's) or a "
          "finite number, got True"),
         (["mit.ranges.tmax=[1, 1]"], "mit.ranges.tmax: unknown key (did you mean 't_max'?)"),
-        ([*MIT, "mit.ranges.t_min=[18, null]"], "mit.ranges: torque range [18.0, 18.0] is empty "
-         "in single precision"),
-        ([*MIT, "mit.ranges.p_max=[2, 12.5]"], "mit.ranges: joint 1's range of motion "
+        ([*MIT, "mit.ranges.t_min=[18, null]"], "mit.ranges.t_min: torque range [18.0, 18.0] is "
+         "empty in single precision"),
+        ([*MIT, "mit.ranges.p_max=[2, 12.5]"], "mit.ranges.p_max: joint 1's range of motion "
          "(limits.joint_deg) is [-2.967, 2.967] rad at the actuator, beyond its position range "
          "[-12.5, 2]: the position would wrap, and start-up could not tell where the arm is"),
-        ([*MIT, "mit.gear_ratio=[1, 5]"], "mit.ranges: joint 2's range of motion "
+        ([*MIT, "mit.gear_ratio=[1, 5]"], "mit.gear_ratio: joint 2's range of motion "
          "(limits.joint_deg) is [-14.84, 14.84] rad at the actuator, beyond its position range "
          "[-12.5, 12.5]: the position would wrap, and start-up could not tell where the arm is"),
         (["drives.protocol=mit"], "limits.torque_nm: joint 1's limit (150 N m) is beyond what "

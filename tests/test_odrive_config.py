@@ -30,8 +30,10 @@ def test_cia402_is_the_default_and_odrive_is_chosen_by_name() -> None:
         ([ODRIVE, "odrive.watchdog_timeout_s=0.03"], "odrive.watchdog_timeout_s: (0.03 s) must "
          "be longer than loop.max_gap_s (0.03 s): the loop may send no torque that long before "
          "it stops the run itself"),
-        ([ODRIVE, "odrive.heartbeat_period_ms=300"], "drives.heartbeat_timeout_ms: (300 ms) "
-         "must be longer than odrive.heartbeat_period_ms (300 ms)"),
+        ([ODRIVE, "odrive.heartbeat_period_ms=300"], "odrive.heartbeat_period_ms: (300 ms) "
+         "must be shorter than drives.heartbeat_timeout_ms (300 ms)"),
+        (["drives.heartbeat_timeout_ms=100", ODRIVE], "drives.heartbeat_timeout_ms: (100 ms) "
+         "must be longer than odrive.heartbeat_period_ms (100 ms)"),
         (["odrive.direction=[1, 0]"], "odrive.direction: each is 1 or -1"),
         (["odrive.gear_ratio=[1, 0]"], "odrive.gear_ratio: must be > 0"),
         (["odrive.state_timeout_s=0"], "odrive.state_timeout_s: must be > 0"),

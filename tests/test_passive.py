@@ -230,6 +230,10 @@ def test_the_passive_law_refuses_what_it_cannot_use() -> None:
          "--set: controller.friction_compensation: adaptive needs the tracking error of an "
          "inverse_dynamics or two_loop law for its update; the passive law has none: use "
          "observer, viscous or none"),
+        (("controller.friction_compensation=adaptive", "controller.kind=passive"),
+         "--set: controller.kind: the passive law has no tracking error, which the adaptive "
+         "update of controller.friction_compensation needs: use inverse_dynamics or two_loop, or "
+         "another compensation"),
         (("controller.passive.gamma=0",), "--set: controller.passive.gamma: must be > 0"),
         (("controller.passive.energy_j=-1",), "--set: controller.passive.energy_j: must be > 0"),
         (("controller.passive.speed_scale=1.5",),

@@ -216,7 +216,10 @@ def test_the_key_named_is_the_one_overridden_else_the_file(tmp_path: Path) -> No
     path.write_text("field:\n  radius_m: 0.45\n")
     with pytest.raises(ConfigError) as err:
         check_before_motion(load_config(path))
-    assert str(err.value).startswith(f"{path}: field: the circle (centre 0.318, 0.318 m, radius")
+    # The key the file gives, at its value's place.
+    assert str(err.value).startswith(
+        f"{path}:2:13: field.radius_m: the circle (centre 0.318, 0.318 m, radius"
+    )
     with pytest.raises(ConfigError) as err:
         check_before_motion(load_config(path, ["limits.min_abs_sin_q2=0.2"]))
     assert str(err.value).startswith("--set: limits.min_abs_sin_q2: the circle (centre")

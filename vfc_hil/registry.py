@@ -56,7 +56,10 @@ class Plugin(Protocol):
         ...
 
     def check(self, cfg: Any, where: Callable[[str], str], source: str) -> None:
-        """Its checks of a loaded configuration (ConfigError), beyond each key's own."""
+        """Its checks of a loaded configuration (ConfigError), beyond each key's own: `where`
+        names who gave a key (the file at its place, or the option), `source` the file or
+        "defaults"; an error about keys together names the key the user gave
+        (vfc_hil.config.relations.order_error, Config.blame)."""
         ...
 
     def session(

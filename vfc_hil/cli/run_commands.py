@@ -74,7 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         extra.append(("--no-telemetry", "zenoh.enabled=false"))
     cfg = _inject(args, config_of(args, extra))
     check_before_motion(cfg)  # before the bus is opened or anything is created
-    check_can_config(cfg, cfg.source)
+    check_can_config(cfg)
     lockstep = cfg.loop.clock == "lockstep"
     # A run that cannot start leaves nothing behind, not even the base directory it made.
     made_base = Path(cfg.run.out_dir) if args.out is None else args.out.parent

@@ -4,7 +4,7 @@ beside the configuration), and the contour field a validated section makes.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
 from dataclasses import dataclass
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -12,8 +12,9 @@ from typing import Any, get_type_hints
 
 from ..control.contour_field import ContourField, CurveError, make_contour_field
 from . import shipped
-from .constraints import Check, ConfigError, finite, positive, unknown_key
+from .constraints import ConfigError, finite, unknown_key
 from .convert import convert
+from .origins import Origins
 from .schema import FieldConfig, Pair
 
 # --- the field section: the keys of each kind of contour ----------------------------------
@@ -51,19 +52,14 @@ def config_directory(path: str) -> Path | Traversable | None:
     return None if found is None else shipped.directory()
 
 
-def _exponent(v: float) -> str | None:
-    return None if v > 2.0 else "must be > 2 (a rounded rectangle with smooth corners)"
-
-
-def build_field_config(
-    section: Any, where: Callable[[str], str], sources: FieldSources
-) -> FieldConfig:
+def build_field_config(section: Any, where: Origins, sources: FieldSources) -> FieldConfig:
     if not isinstance(section, dict):
         raise ConfigError(where("field"), "field", "must be a mapping")
     known = {*FIELD_COMMON_KEYS, *(k for keys in FIELD_KIND_KEYS.values() for k in keys)}
     for key in section:
         if key not in known:
-            raise ConfigError(where(f"field.{key}"), f"field.{key}", unknown_key(key, known))
+            path = f"field.{key}"
+            raise ConfigError(where.key_at(path), path, unknown_key(key, known))
     hints = get_type_hints(FieldConfig)
     kind = convert(hints["kind"], section.get("kind"), "field.kind", where, ())
     own = FIELD_KIND_KEYS[kind]
@@ -71,48 +67,49 @@ def build_field_config(
         if section.get(key) is not None:
             kinds = [k for k, keys in FIELD_KIND_KEYS.items() if key in keys]
             owners = " and ".join([", ".join(kinds[:-1]), kinds[-1]] if len(kinds) > 1 else kinds)
-            raise ConfigError(
-                where(f"field.{key}"),
-                f"field.{key}",
-                f"is a key of the {owners} only, and field.kind is {kind} (leave it out, or set "
-                "it to null)",
-            )
+            source, i, path = where.blame([f"field.{key}", "field.kind"])
+            if i == 1:  # the kind chosen last: it is the mistake, or the key left over
+                message = f"{kind} takes no field.{key}, a key of the {owners} only (leave it "
+            else:
+                message = f"is a key of the {owners} only, and field.kind is {kind} (leave it "
+            raise ConfigError(source, path, message + "out, or set it to null)")
 
     def missing(path: str) -> tuple[str, str]:
         """Blame the key, unless only the kind was given: then whoever chose the kind."""
         by = where(path)
         return (where("field.kind") if path[6:] not in sources.given else by), path
 
-    def value(key: str, tp: Any, *check: Check) -> Any:
+    checks = {f.name: f.metadata.get("checks", ()) for f in dataclasses.fields(FieldConfig)}
+
+    def value(key: str) -> Any:
         path = f"field.{key}"
         raw = section.get(key)
         if raw is None:
             if key in FIELD_OPTIONAL_KEYS:
                 return None
             raise ConfigError(*missing(path), f"missing (field.kind is {kind})")
-        return convert(tp, raw, path, where, check)
+        return convert(hints[key], raw, path, where, checks[key])
 
     values: dict[str, Any] = {key: None for key in hints}
     values["kind"] = kind
-    values["speed_mps"] = value("speed_mps", float, positive)
-    values["blend_width_m"] = value("blend_width_m", float, positive)
-    values["direction"] = value("direction", hints["direction"])
-    values["max_accel_mps2"] = value("max_accel_mps2", float, positive)
+    for key in FIELD_COMMON_KEYS:
+        if key != "kind":
+            values[key] = value(key)
     if kind != "spline":
-        values["center_m"] = value("center_m", Pair)
+        values["center_m"] = value("center_m")
     if kind == "circle":
-        values["radius_m"] = value("radius_m", float, positive)
+        values["radius_m"] = value("radius_m")
         return FieldConfig(**values)
     if kind in ("ellipse", "superellipse"):
-        values["semi_axes_m"] = value("semi_axes_m", Pair, positive)
-        values["rotation_deg"] = value("rotation_deg", float)
+        values["semi_axes_m"] = value("semi_axes_m")
+        values["rotation_deg"] = value("rotation_deg")
     shape_key = "field.semi_axes_m"
     if kind == "superellipse":
-        values["exponent"] = value("exponent", float, _exponent)
+        values["exponent"] = value("exponent")
         shape_key = "field.exponent"  # the corners' bend: the exponent's, with the semi-axes
     if kind == "spline":
-        points = value("waypoints_m", tuple[Pair, ...])
-        file = value("waypoints_file", str)
+        points = value("waypoints_m")
+        file = value("waypoints_file")
         if (points is None) == (file is None):
             both = "both are given" if file is not None else "neither is given"
             raise ConfigError(

@@ -27,6 +27,8 @@ from .checks import (
 from .constraints import ConfigError, unknown_key
 from .convert import convert
 from .field_section import FieldSources, build_field_config, config_directory, field_keys
+from .origins import Origins, Place, at, places
+from .relations import order_error
 from .schema import Config, with_protocol_sections
 
 RESOURCES = "vfc_hil"  # the package that holds defaults.yaml and configs/
@@ -38,8 +40,7 @@ def load_defaults() -> dict[str, Any]:
     """The service's defaults, with each installed protocol's section after `drives` (its
     plugin's defaults file)."""
     text = resources.files(RESOURCES).joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
-    data = _load_yaml(text)
-    assert isinstance(data, dict)
+    data, _ = _parse_yaml(text, DEFAULTS_RESOURCE)
     sections: dict[str, Any] = {}
     for name in registry.names():
         if name in data:
@@ -60,7 +61,7 @@ def _protocol_defaults(name: str) -> dict[str, Any] | None:
     source = f"the defaults of drive protocol {name!r}"
     if plugin.defaults is None:
         raise ConfigError(source, name, "its plugin has a section and no defaults file")
-    data = _parse_yaml(plugin.defaults.read_text(encoding="utf-8"), source)
+    data, _ = _parse_yaml(plugin.defaults.read_text(encoding="utf-8"), source)
     section = data.get(name)
     if not isinstance(section, dict) or len(data) != 1:
         raise ConfigError(source, name, f"its defaults file must hold the {name} section alone")
@@ -80,12 +81,13 @@ def load_config(path: str | Path | None, overrides: Iterable[Override] = ()) -> 
     source = "defaults"
     given: set[str] = set()  # the field keys the file or an override names (FIELD_KIND_KEYS)
     directory: Path | Traversable | None = None
+    marks: dict[str, Place] = {}
     if path is not None:
         source, text = _read_config(str(path))
         directory = config_directory(str(path))
-        file_data = _parse_yaml(text, source)
+        file_data, marks = _parse_yaml(text, source)
         given.update(field_keys(file_data.get("field")))
-        _merge(data, file_data, source, "")
+        _merge(data, file_data, Origins(source, marks=marks), "")
     set_paths: list[tuple[str, str]] = []
     for override in overrides:
         label, item = ("--set", override) if isinstance(override, str) else override
@@ -94,7 +96,8 @@ def load_config(path: str | Path | None, overrides: Iterable[Override] = ()) -> 
         set_paths.append((key, label))
         if key == "field" or key.startswith("field."):
             given.update(field_keys(value) if key == "field" else {key.split(".")[1]})
-    return _build(data, source, set_paths, FieldSources(frozenset(given), directory))
+    origins = Origins(source, tuple(set_paths), marks)
+    return _build(data, origins, FieldSources(frozenset(given), directory))
 
 
 def _read_config(path: str) -> tuple[str, str]:
@@ -126,19 +129,20 @@ def _read_config(path: str) -> tuple[str, str]:
         raise ConfigError(path, "", f"cannot read: {exc}") from None
 
 
-def _parse_yaml(text: str, source: str) -> dict[str, Any]:
+def _parse_yaml(text: str, source: str) -> tuple[dict[str, Any], dict[str, Place]]:
+    """The document's sections, and the place of each key in it."""
     try:
-        data = _load_yaml(text)
+        data, node = _load_yaml_nodes(text)
     except Exception as exc:  # not only YAMLError: `2020-13-45` raises ValueError
         mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        where = source if mark is None else at(source, (mark.line + 1, mark.column + 1))
         problem = getattr(exc, "problem", None) or (str(exc).splitlines() or [repr(exc)])[0]
-        raise ConfigError(source, "", f"{where}invalid YAML: {problem}") from None
+        raise ConfigError(where, "", f"invalid YAML: {problem}") from None
     if data is None:
-        return {}
+        return {}, {}
     if not isinstance(data, dict):
         raise ConfigError(source, "", "the top level must be a mapping of sections")
-    return data
+    return data, places(node)  # after construction, which resolved any `<<` merge keys
 
 
 # Keys that moved to a section of their own (drive protocols as plug-ins): said, not guessed.
@@ -191,14 +195,24 @@ def _load_yaml(text: str) -> Any:
     return yaml.load(text, Loader=YamlLoader)  # a SafeLoader underneath
 
 
-def _merge(base: dict[str, Any], over: Mapping[str, Any], source: str, prefix: str) -> None:
+def _load_yaml_nodes(text: str) -> tuple[Any, yaml.Node | None]:
+    """The document and its node tree: yaml.load's steps, keeping the nodes' marks."""
+    loader = YamlLoader(text)
+    try:
+        node = loader.get_single_node()
+        return (None if node is None else loader.construct_document(node)), node
+    finally:
+        loader.dispose()
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any], origins: Origins, prefix: str) -> None:
     """Lay `over` onto `base` in place; mappings merge key by key, anything else replaces."""
     for key, value in over.items():
         path = f"{prefix}{key}"
         if key not in base and not (prefix in OPEN_SECTIONS or path == "arm"):
-            raise ConfigError(source, path, _moved(path) or unknown_key(key, base))
+            raise ConfigError(origins.key_at(path), path, _moved(path) or unknown_key(key, base))
         if isinstance(value, dict) and isinstance(base.get(key), dict):
-            _merge(base[key], value, source, path + ".")
+            _merge(base[key], value, origins, path + ".")
         else:
             base[key] = copy.deepcopy(value)
 
@@ -224,12 +238,16 @@ def _set_path(data: dict[str, Any], key: str, value: Any, label: str = "--set") 
             moved = _moved(key)
             if moved is not None:
                 raise ConfigError(label, key, moved)
-            raise ConfigError(label, ".".join(parts[: i + 1]), "unknown section")
+            section = ".".join(parts[: i + 1])
+            if isinstance(node, dict) and part in node:
+                raise ConfigError(label, section, "unknown section: a key, not a section")
+            known = node if isinstance(node, dict) else ()
+            raise ConfigError(label, section, unknown_key(part, known, "section"))
         node = child
     if parts[-1] not in node and not any(key.startswith(p) for p in OPEN_SECTIONS):
         raise ConfigError(label, key, _moved(key) or unknown_key(parts[-1], node))
     if isinstance(value, dict) and isinstance(node.get(parts[-1]), dict):
-        _merge(node[parts[-1]], value, label, key + ".")
+        _merge(node[parts[-1]], value, Origins(label), key + ".")
     else:
         node[parts[-1]] = value
 
@@ -244,22 +262,12 @@ def _protocol_sections(data: Mapping[str, Any], where: Callable[[str], str]) -> 
     return out
 
 
-def _build(
-    data: dict[str, Any],
-    source: str,
-    set_paths: list[tuple[str, str]],
-    field_sources: FieldSources | None = None,
-) -> Config:
-    def where(path: str) -> str:
-        for p, label in reversed(set_paths):  # the last override of a key is the one in force
-            if path == p or path.startswith(p + ".") or p.startswith(path + "."):
-                return label
-        return source
-
-    parsed: dict[str, Any] = {"source": source, "overrides": tuple(set_paths)}
+def _build(data: dict[str, Any], where: Origins, field_sources: FieldSources) -> Config:
+    source = where.source
+    parsed: dict[str, Any] = {"source": source, "overrides": where.overrides, "marks": where.marks}
     hints = get_type_hints(Config)
     for f in dataclasses.fields(Config):
-        if f.name in ("source", "overrides"):
+        if f.name in ("source", "overrides", "marks"):
             continue
         section = data.get(f.name)
         if f.name == "protocols":
@@ -267,32 +275,47 @@ def _build(
         elif f.name == "arm":
             parsed["arm"] = build_arm(section, where)
         elif f.name == "field":
-            parsed["field"] = build_field_config(section, where, field_sources or FieldSources())
+            parsed["field"] = build_field_config(section, where, field_sources)
         else:
             parsed[f.name] = convert(hints[f.name], section, f.name, where, ())
     plant = parsed["plant"]
     parsed["plant"] = dataclasses.replace(plant, arm=build_plant_arm(plant.arm, where))
     cfg = Config(**parsed)
-    check_plant_friction(cfg, where, source)
-    blame = where("simulator.inject")  # or the node ids, if only they were changed
-    blame = blame if blame != source else where("drives.node_ids")
-    check_fault_nodes(cfg, blame, "simulator.inject")
+    check_plant_friction(cfg)
+    check_fault_nodes(cfg)
     registry.plugin(cfg.drives.protocol).check(cfg, where, source)
-    check_friction_compensation(cfg, where, source)
-    if cfg.loop.max_gap_s <= cfg.loop.period_s:
-        path = "loop.max_gap_s"
-        raise ConfigError(
-            where(path) if where(path) != source else where("loop.period_s"),
-            path,
-            f"({cfg.loop.max_gap_s:g} s) must be longer than loop.period_s "
-            f"({cfg.loop.period_s:g} s)",
-        )
-    if cfg.cycles < 1:
-        path = "run.duration_s"
-        raise ConfigError(
-            where(path) if where(path) != source else where("loop.period_s"),
-            path,
-            f"({cfg.run.duration_s:g} s) is not one cycle of loop.period_s "
-            f"({cfg.loop.period_s:g} s): the run would have none",
-        )
+    check_friction_compensation(cfg)
+    _check_period(cfg)
     return cfg
+
+
+# A control period this long is far likelier milliseconds written where seconds are meant.
+PERIOD_LIKELY_MS_S = 1.0
+MS_PER_S = 1000
+
+
+def _check_period(cfg: Config) -> None:
+    """The loop's period against the longest gap it tolerates and the run's duration."""
+    lp = cfg.loop
+    period = ("loop.period_s", f"{lp.period_s:g} s")
+    unit = ""
+    if lp.period_s >= PERIOD_LIKELY_MS_S:
+        ms = lp.period_s / MS_PER_S
+        unit = f"; it is in seconds: did you mean {ms:g} ({lp.period_s:g} ms)?"
+    if lp.max_gap_s <= lp.period_s:
+        error = order_error(
+            cfg, ("loop.max_gap_s", f"{lp.max_gap_s:g} s"), "must be longer than",
+            "must be shorter than", period,
+        )  # fmt: skip
+        raise error if error.path != "loop.period_s" else _with(error, unit)
+    if cfg.cycles < 1:
+        error = order_error(
+            cfg, ("run.duration_s", f"{cfg.run.duration_s:g} s"), "is not one cycle of",
+            "is longer than", period, ": the run would have none",
+        )  # fmt: skip
+        raise error if error.path != "loop.period_s" else _with(error, unit)
+
+
+def _with(error: ConfigError, more: str) -> ConfigError:
+    """`error` with `more` said."""
+    return ConfigError(error.source, error.path, error.message + more)

@@ -13,20 +13,21 @@ from typing import Any, Final, Literal, NewType, TypeVar, get_args
 from ..control.arm import ArmParams
 from ..control.model import Mat2
 from .constraints import (
+    Range,
     below_one,
     checks,
+    different,
     known_protocol,
     non_negative,
-    non_negative_all,
-    non_negative_pair,
     positive,
     positive_definite,
     u16,
     u16_positive,
-    valid_node_ids,
+    valid_node_id,
     valid_priority,
 )
 from .injection import FaultSpec
+from .origins import Origins, Place
 
 S = TypeVar("S")
 Pair = tuple[float, float]
@@ -37,24 +38,28 @@ GainMatrix = NewType("GainMatrix", Mat2)
 
 # --- the schema ---------------------------------------------------------------------------
 FieldKind = Literal["circle", "ellipse", "superellipse", "spline"]
+_exponent = Range(
+    low=2, open_low=True, message="must be > 2 (a rounded rectangle with smooth corners)"
+)
 
 
 @dataclass(frozen=True)
 class FieldConfig:
-    """The contour and its field; the keys of the other kinds of contour are None."""
+    """The contour and its field; the keys of the other kinds of contour are None (the field
+    section's loading, vfc_hil.config.field_section, checks each key given by its metadata)."""
 
     kind: FieldKind
     center_m: Pair | None  # circle, ellipse, superellipse
-    radius_m: float | None  # circle
-    semi_axes_m: Pair | None  # ellipse, superellipse
+    radius_m: float | None = field(metadata=checks(positive))  # circle
+    semi_axes_m: Pair | None = field(metadata=checks(positive))  # ellipse, superellipse
     rotation_deg: float | None  # ellipse, superellipse
-    exponent: float | None  # superellipse
+    exponent: float | None = field(metadata=checks(_exponent))  # superellipse
     waypoints_m: tuple[Pair, ...] | None  # spline: the points, also when read from a file
     waypoints_file: str | None  # spline: the file they were read from, as given
-    speed_mps: float
-    blend_width_m: float
+    speed_mps: float = field(metadata=checks(positive))
+    blend_width_m: float = field(metadata=checks(positive))
     direction: Literal["ccw", "cw"]
-    max_accel_mps2: float | None
+    max_accel_mps2: float | None = field(metadata=checks(positive))
 
 
 @dataclass(frozen=True)
@@ -81,14 +86,14 @@ class AdaptiveLawConfig:
 
     gain: Pair = field(metadata=checks(positive))
     integral_weight: float = field(metadata=checks(non_negative))
-    gravity_gain: Pair = field(metadata=checks(non_negative_pair))
+    gravity_gain: Pair = field(metadata=checks(non_negative))
 
 
 @dataclass(frozen=True)
 class AdaptiveConfig:
     velocity_scale_rad_s: Pair = field(metadata=checks(positive))
     max_nm: Pair = field(metadata=checks(positive))
-    initial_nm: Pair = field(metadata=checks(non_negative_pair))
+    initial_nm: Pair = field(metadata=checks(non_negative))
     gravity_max_fraction: float = field(metadata=checks(positive))
     gravity_band_m: float = field(metadata=checks(positive))
     inverse_dynamics: AdaptiveLawConfig
@@ -101,8 +106,7 @@ class ObserverConfig:
     delay_cycles: int = field(metadata=checks(non_negative))
 
 
-def _unit_interval(v: float) -> str | None:
-    return None if 0.0 < v <= 1.0 else "must be in (0, 1]"
+_unit_interval = Range(low=0, high=1, open_low=True, message="must be in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -146,7 +150,7 @@ class LoopConfig:
     stall_timeout_s: float = field(metadata=checks(positive))
     max_error_frame_cycles: int = field(metadata=checks(non_negative))
     realtime_priority: int = field(metadata=checks(valid_priority))
-    cpu_affinity: tuple[int, ...] = field(metadata=checks(non_negative_all))
+    cpu_affinity: tuple[int, ...] = field(metadata=checks(non_negative))
     lock_memory: bool
     gc: Literal["default", "freeze", "disable"]
     status_interval_s: float = field(metadata=checks(positive))
@@ -158,33 +162,30 @@ class LoopConfig:
 class DrivesConfig:
     """What every protocol's drives have; each protocol's own keys are in its section."""
 
-    # A protocol installed here (vfc_hil.registry), so that the error for any other
-    # lists those there are.
     protocol: str = field(metadata=checks(known_protocol))
-    node_ids: IntPair = field(metadata=checks(valid_node_ids))
+    node_ids: IntPair = field(metadata=checks(valid_node_id, different))
     heartbeat_timeout_ms: int = field(metadata=checks(u16_positive))
     boot_timeout_s: float = field(metadata=checks(positive))
 
 
-def _int32(v: int) -> str | None:
-    return None if -(2**31) <= v < 2**31 else "must fit an INTEGER32 (encoder increments)"
-
-
+_int32 = Range(low=-(2**31), high=2**31 - 1, message="must fit an INTEGER32 (encoder increments)")
 INT16_MAX: Final = 2**15 - 1  # CiA 301's INTEGER16, a target torque's type
-
-
-def _permille_limits(v: IntPair) -> str | None:
-    ok = all(0 < x <= INT16_MAX for x in v)
-    return None if ok else f"must be 1..{INT16_MAX} (per mille of the rated torque, INTEGER16)"
+_permille_limits = Range(
+    low=1,
+    high=INT16_MAX,
+    message=f"must be 1..{INT16_MAX} (per mille of the rated torque, INTEGER16)",
+)
 
 
 SimPdoMapping = Literal["ours", "third-party", "static"]
 SIM_MAX_MAPPING_ENTRIES = 8  # sub-indices 1..8 of the simulated drive's 0x16xx/0x1Axx (its EDS)
 
 
-def _mapping_entries(v: int) -> str | None:
-    ok = 1 <= v <= SIM_MAX_MAPPING_ENTRIES
-    return None if ok else f"must be 1..{SIM_MAX_MAPPING_ENTRIES} (the EDS's mapping entries)"
+_mapping_entries = Range(
+    low=1,
+    high=SIM_MAX_MAPPING_ENTRIES,
+    message=f"must be 1..{SIM_MAX_MAPPING_ENTRIES} (the EDS's mapping entries)",
+)
 
 
 @dataclass(frozen=True)
@@ -246,8 +247,7 @@ def _loopback_host(v: str) -> str | None:
     )
 
 
-def _port(v: int) -> str | None:
-    return None if 0 <= v <= 65535 else "must be 0 (any free port) .. 65535"
+_port = Range(low=0, high=65535, message="must be 0 (any free port) .. 65535")
 
 
 @dataclass(frozen=True)
@@ -270,16 +270,9 @@ class FoxgloveConfig:
     port: int = field(metadata=checks(_port))
 
 
-def _static_levels(v: tuple[float | None, float | None]) -> str | None:
-    return None if all(x is None or x >= 0 for x in v) else "must be >= 0, or null"
-
-
-def _at_least_one(v: float) -> str | None:
-    return None if v >= 1.0 else "must be >= 1 (static friction is at least the Coulomb level)"
-
-
-def _fraction(v: float) -> str | None:
-    return None if 0.0 <= v <= 1.0 else "must be in [0, 1] (the dry friction stays >= 0)"
+_static_levels = Range(low=0, message="must be >= 0, or null")
+_at_least_one = Range(low=1, message="must be >= 1 (static friction is at least the Coulomb level)")
+_fraction = Range(low=0, high=1, message="must be in [0, 1] (the dry friction stays >= 0)")
 
 
 @dataclass(frozen=True)
@@ -332,7 +325,7 @@ class LimitsConfig:
     workspace_m: tuple[Pair, Pair] = field(metadata=checks(_ranges))
     min_abs_sin_q2: float = field(metadata=checks(below_one))
     torque_step_nm: Pair = field(metadata=checks(positive))
-    joint_accel_rad_s2: Pair = field(metadata=checks(non_negative_pair))
+    joint_accel_rad_s2: Pair = field(metadata=checks(non_negative))
 
 
 @dataclass(frozen=True)
@@ -392,6 +385,8 @@ class Config:
     source: str = dataclasses.field(default="defaults", compare=False)
     # The keys given by --set (or an option that stands for one), in order, with their label.
     overrides: tuple[tuple[str, str], ...] = dataclasses.field(default=(), compare=False)
+    # Where the file has each of its keys, for the errors about them.
+    marks: Mapping[str, Place] = dataclasses.field(default_factory=dict, compare=False)
 
     def section(self, name: str, kind: type[S]) -> S:
         """Protocol `name`'s section, of the type its package gives it."""
@@ -410,25 +405,25 @@ class Config:
         """Number of control cycles in a run of `run.duration_s`."""
         return round(self.run.duration_s / self.loop.period_s)
 
+    @property
+    def origins(self) -> Origins:
+        """Who gave each key, and where the file has it."""
+        return Origins(self.source, self.overrides, self.marks)
+
     def blame(self, keys: Iterable[str]) -> tuple[str, str]:
-        """(source, key) to name in an error about what `keys` hold together: the override
-        that touched one of them last (`--set field.radius_m=...`), else the file and keys[0]."""
-        keys = list(keys)
-        for key, label in reversed(self.overrides):
-            for k in keys:
-                if key == k or key.startswith(k + "."):
-                    return label, key
-                if k.startswith(key + "."):
-                    return label, k
-        return self.source, keys[0]
+        """(source, key) to name in an error about what `keys` hold together: the key the last
+        override touched (`--set field.radius_m=...`), else the first the file gives (at its
+        place), else keys[0]."""
+        source, _, key = self.origins.blame(list(keys))
+        return source, key
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data, as written beside a run so that it can be repeated."""
         data = _plain(dataclasses.asdict(self))
         assert isinstance(data, dict)
         arm = data.pop("arm")
-        data.pop("source")
-        data.pop("overrides")
+        for kept_apart in ("source", "overrides", "marks"):
+            data.pop(kept_apart)
         data = with_protocol_sections(data, data.pop("protocols"))
         for gains in (data["controller"]["inverse_dynamics"], data["controller"]["two_loop"]):
             for key, (a, b, c, d) in gains.items():

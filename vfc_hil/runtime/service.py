@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import can
 
 from ..config import Clock, Config, ConfigError
+from ..config.relations import order_error
 from ..control.controllers import ControlStep
 from ..drives.inproc import INTERFACE, InProcessBus
 from ..errors import UsageError
@@ -98,12 +99,12 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
         close_quietly(session)
 
 
-def check_can_config(cfg: Config, source: str) -> None:
+def check_can_config(cfg: Config) -> None:
     """What a run over CAN needs beyond what `simulate` does."""
     if cfg.plant.actuation_delay_cycles != 1:
         label, key = cfg.blame(["plant.actuation_delay_cycles"])
         raise ConfigError(
-            source if label == cfg.source else label,
+            label,
             key,
             f"must be 1 for a run over CAN, got {cfg.plant.actuation_delay_cycles}: the drives' "
             "own delay (a synchronous RPDO acts at the next SYNC); other delays are for simulate",
@@ -112,20 +113,22 @@ def check_can_config(cfg: Config, source: str) -> None:
     if lp.clock == "realtime" and lp.feedback_timeout_s >= lp.period_s:
         # The feedback of a cycle must be in before the next SYNC goes out: a deadline beyond
         # the period would collect answers while the next cycle's are due.
+        raise order_error(
+            cfg, ("loop.feedback_timeout_s", f"{lp.feedback_timeout_s:g} s"),
+            "must be shorter than", "must be longer than", ("loop.period_s", f"{lp.period_s:g} s"),
+            ", or a late TPDO would pass for the next cycle's; lower the timeout with the period",
+            because=("loop.clock",),
+        )  # fmt: skip
+    interface = cfg.bus.get("interface")
+    if cfg.simulator.embedded and interface not in IN_PROCESS_INTERFACES:
+        label, i, key = cfg.origins.blame(["simulator.embedded", "bus.interface"])
+        bus = f"an in-process bus (bus.interface: {INTERFACE}, or virtual)"
+        if i == 1:
+            message = f"{interface!r} is not {bus}, which the embedded simulated arm needs"
+        else:
+            message = f"the embedded simulated arm needs {bus}, not {interface!r}"
         raise ConfigError(
-            source,
-            "loop.feedback_timeout_s",
-            f"({lp.feedback_timeout_s:g} s) must be shorter than loop.period_s "
-            f"({lp.period_s:g} s), or a late TPDO would pass for the next cycle's; lower it "
-            "with the period",
-        )
-    if cfg.simulator.embedded and cfg.bus.get("interface") not in IN_PROCESS_INTERFACES:
-        raise ConfigError(
-            source,
-            "simulator.embedded",
-            f"the embedded simulated arm needs an in-process bus (bus.interface: {INTERFACE}, "
-            f"or virtual), not {cfg.bus.get('interface')!r}; run `firmware-sim --config FILE` "
-            "beside the service",
+            label, key, f"{message}; run `firmware-sim --config FILE` beside the service"
         )
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from ...config import Config, ConfigError
+from ...config.relations import order_error
 from .pdo import OD_HIGH_RESOLUTION_TIME_STAMP
 from .settings import settings_of
 
@@ -15,10 +16,6 @@ def check_cia402(cfg: Config, where: Callable[[str], str], source: str) -> None:
     """Heartbeats that a timeout waits for longer than their period, a PDO layout the cyclic
     path can use with what the chosen feedback check needs, and windows that close in order:
     the drive's, the service's, before the next SYNC."""
-
-    def blame(key: str, other: str) -> str:
-        return where(key) if where(key) != source else where(other)
-
     c = settings_of(cfg)
     for timeout, t_ms, period, p_ms in (
         ("drives.heartbeat_timeout_ms", cfg.drives.heartbeat_timeout_ms,
@@ -27,36 +24,35 @@ def check_cia402(cfg: Config, where: Callable[[str], str], source: str) -> None:
          "cia402.master.heartbeat_period_ms", c.master.heartbeat_period_ms),
     ):  # fmt: skip
         if t_ms <= p_ms:
-            raise ConfigError(
-                blame(timeout, period),
-                timeout,
-                f"({t_ms} ms) must be longer than {period} ({p_ms} ms)",
-            )
+            raise order_error(
+                cfg, (timeout, f"{t_ms} ms"), "must be longer than", "must be shorter than",
+                (period, f"{p_ms} ms"),
+            )  # fmt: skip
     try:
         layout = c.pdo.layout
     except ValueError as exc:
         path = "cia402.pdo"
         raise ConfigError(where(path), path, str(exc)) from None
     if c.feedback == "time-stamp" and OD_HIGH_RESOLUTION_TIME_STAMP not in layout.tpdo_objects:
-        raise ConfigError(
-            blame("cia402.feedback", "cia402.pdo"),
-            "cia402.feedback",
-            f"time-stamp needs the high-resolution time stamp "
-            f"0x{OD_HIGH_RESOLUTION_TIME_STAMP:04X} mapped in a TPDO (cia402.pdo.tpdo)",
-        )
+        stamp = f"the high-resolution time stamp 0x{OD_HIGH_RESOLUTION_TIME_STAMP:04X}"
+        blamed, i, key = cfg.origins.blame(["cia402.feedback", "cia402.pdo"])
+        if i == 1:
+            message = f"maps no {stamp} in a TPDO, which cia402.feedback time-stamp needs"
+        else:
+            message = f"time-stamp needs {stamp} mapped in a TPDO (cia402.pdo.tpdo)"
+        raise ConfigError(blamed, key, message)
     drive, answer = c.sync_window_periods, c.answer_window_periods
     gap = cfg.loop.min_sync_gap_periods
     if answer > gap:
-        raise ConfigError(
-            blame("cia402.answer_window_periods", "loop.min_sync_gap_periods"),
-            "cia402.answer_window_periods",
-            f"({answer:g}) must be at most loop.min_sync_gap_periods ({gap:g}): a SYNC's window "
-            "must close before the next SYNC can go out",
-        )
+        raise order_error(
+            cfg, ("cia402.answer_window_periods", f"{answer:g}"), "must be at most",
+            "must be at least", ("loop.min_sync_gap_periods", f"{gap:g}"),
+            ": a SYNC's window must close before the next SYNC can go out",
+        )  # fmt: skip
     if drive >= answer:
-        raise ConfigError(
-            blame("cia402.sync_window_periods", "cia402.answer_window_periods"),
-            "cia402.sync_window_periods",
-            f"({drive:g}) must be shorter than cia402.answer_window_periods ({answer:g}): a TPDO "
-            "a drive sends at the end of its window reaches the service a frame's time later",
-        )
+        raise order_error(
+            cfg, ("cia402.sync_window_periods", f"{drive:g}"), "must be shorter than",
+            "must be longer than", ("cia402.answer_window_periods", f"{answer:g}"),
+            ": a TPDO a drive sends at the end of its window reaches the service a frame's "
+            "time later",
+        )  # fmt: skip

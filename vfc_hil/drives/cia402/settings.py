@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Final, Literal
 
 from ...config.constraints import (
+    Range,
     below_one,
     checks,
     non_negative,
@@ -53,8 +54,7 @@ class PdoConfig:
 Cia402Feedback = Literal["window", "time-stamp", "sync-echo"]
 
 
-def _proof_syncs(v: int) -> str | None:
-    return None if v >= MIN_PROOF_SYNCS else f"must be at least {MIN_PROOF_SYNCS}"
+_proof_syncs = Range(low=MIN_PROOF_SYNCS, message=f"must be at least {MIN_PROOF_SYNCS}")
 
 
 @dataclass(frozen=True)

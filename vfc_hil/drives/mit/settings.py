@@ -9,7 +9,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from ...config.constraints import checks, directions, finite, non_negative_pair, positive
+from ...config.constraints import Choice, Range, checks, directions, finite, non_negative, positive
 from ...config.schema import Config
 from . import codec as mit
 
@@ -22,11 +22,11 @@ MIT_RANGE_KEYS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(mit.R
 MIT_MAX_CAN_TIMEOUT_S = 100000 * 25e-6
 
 
-def _mit_presets(v: tuple[str, str]) -> str | None:
-    for name in v:
-        if name not in mit.PRESETS:
-            return f"unknown preset {name!r} (one of: {', '.join(mit.PRESETS)})"
-    return None
+_mit_presets = Choice(
+    tuple(mit.PRESETS), f"unknown preset {{value!r}} (one of: {', '.join(mit.PRESETS)})"
+)
+# A range as `mit.ranges` takes it: null (the presets'), or a pair with null for a preset's.
+RangePair = tuple[float | None, float | None] | None
 
 
 def _mit_ranges(v: dict[str, Any]) -> str | None:
@@ -44,10 +44,12 @@ def _mit_ranges(v: dict[str, Any]) -> str | None:
     return None
 
 
-def _mit_can_timeout(v: float) -> str | None:
-    if 0.0 < v <= MIT_MAX_CAN_TIMEOUT_S:
-        return None
-    return f"must be > 0 and at most {MIT_MAX_CAN_TIMEOUT_S:g} s (the firmware's 100000 cycles)"
+_mit_can_timeout = Range(
+    low=0,
+    high=MIT_MAX_CAN_TIMEOUT_S,
+    open_low=True,
+    message=f"must be > 0 and at most {MIT_MAX_CAN_TIMEOUT_S:g} s (the firmware's 100000 cycles)",
+)
 
 
 @dataclass(frozen=True)
@@ -55,10 +57,11 @@ class MitConfig:
     """The MIT mini-cheetah actuators (`drives.protocol: mit`); defaults.yaml beside this module."""
 
     preset: tuple[str, str] = field(metadata=checks(_mit_presets))
-    ranges: dict[str, Any] = field(metadata=checks(_mit_ranges))
+    # Each a RangePair, checked by _mit_ranges (so that an error names the range at fault).
+    ranges: dict[str, Any] = field(metadata={**checks(_mit_ranges), "values": RangePair})
     gear_ratio: Pair = field(metadata=checks(positive))
     direction: IntPair = field(metadata=checks(directions))
-    torque_tolerance_nm: Pair = field(metadata=checks(non_negative_pair))
+    torque_tolerance_nm: Pair = field(metadata=checks(non_negative))
     can_timeout_s: float = field(metadata=checks(_mit_can_timeout))
     state_timeout_s: float = field(metadata=checks(positive))
 

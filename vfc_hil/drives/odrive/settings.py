@@ -7,16 +7,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ...config.constraints import checks, directions, positive, u16_positive
+from ...config.constraints import Range, checks, directions, positive, u16_positive
 from ...config.schema import Config
 
 Pair = tuple[float, float]
 IntPair = tuple[int, int]
 
 
-def endpoint_id(v: int) -> str | None:
-    # RxSdo's Endpoint_ID is a uint16; 0 (fibre's own endpoint, never a property) is "not given"
-    return None if 0 <= v <= 0xFFFF else "an endpoint id is 0 (not given) .. 65535"
+# RxSdo's Endpoint_ID is a uint16; 0 (fibre's own endpoint, never a property) is "not given"
+endpoint_id = Range(low=0, high=0xFFFF, message="an endpoint id is 0 (not given) .. 65535")
 
 
 @dataclass(frozen=True)
