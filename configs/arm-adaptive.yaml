@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's experiment with adaptive Coulomb friction compensation, the level not told
 #
 # configs/arm.yaml (the CICESE arm, the paper's circle, the plant with Coulomb friction) with

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # arm-mit.yaml with the stock actuator firmware's ranges (position +-12.5 rad), not narrowed
 #
 # The same experiment, arm and actuators as arm-mit.yaml (a CubeMars AK10-9 at the shoulder, an

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's experiment on two ODrive axes over CANSimple, simulated axes on an in-process CAN bus
 #
 # Moreno & Kelly 2002, section 3, as in arm.yaml: the CICESE arm traces a circle of radius

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's experiment with passive velocity field control (Li & Horowitz), viscous compensation
 #
 # configs/arm.yaml (the CICESE arm, the paper's circle, the plant with Coulomb friction) with

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's experiment made robust: adaptive Coulomb friction and an adaptive gravity correction
 #
 # configs/arm.yaml with the two-loop law, controller.friction_compensation: adaptive and the

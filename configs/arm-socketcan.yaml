@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # arm.yaml over SocketCAN (vcan0), the simulated arm in its own process (firmware-sim)
 #
 # Moreno & Kelly 2002, section 3, on the CICESE direct-drive arm: trace a circle of radius

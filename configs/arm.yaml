@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's experiment, CICESE arm, simulated arm embedded on an in-process CAN bus
 #
 # Moreno & Kelly 2002, section 3, on the CICESE direct-drive arm: trace a circle of radius

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's task on an ellipse turned 30 degrees, CICESE arm on an in-process CAN bus
 #
 # The paper's task with an ellipse for the circle: semi-axes 0.22 and 0.12 m about (0.318, 0.318)

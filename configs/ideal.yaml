@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's experiment with an ideal plant: no Coulomb friction, the controller's model
 #
 # The plant is exactly the controller's model, without Coulomb friction. The contouring error

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's task scaled to the smaller Pelican arm (reach 0.52 m)
 #
 # The task scaled by 0.578 to the reach of the Pelican arm (Kelly, Santibanez & Loria 2005):

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's task on a closed spline through 9 waypoints, CICESE arm
 #
 # The periodic cubic spline (C2) through the waypoints below, in order: a three-lobed contour

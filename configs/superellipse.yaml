@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=config.schema.json
 # The paper's task on a rounded rectangle (superellipse), slowing in its corners
 #
 # |x/a|^4 + |y/b|^4 = 1 with a = 0.2, b = 0.14 m about (0.318, 0.318) m: straight-ish sides

@@ -51,6 +51,21 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          "vfc-hil: error: --set: loop.perod_s: unknown key (did you mean 'period_s'?)"),
         (["simulate", "--set", "loop.period_s=0"],
          "vfc-hil: error: --set: loop.period_s: must be > 0"),
+        # A section's typo is told the nearest section, as a key's is.
+        (["simulate", "--set", "controler.kind=two_loop"],
+         "vfc-hil: error: --set: controler: unknown section (did you mean 'controller'?)"),
+        (["simulate", "--set", "loop.period_s.ms=2"],
+         "vfc-hil: error: --set: loop.period_s: unknown section: a key, not a section"),
+        # A check across keys names the key set, and says what is wrong with it.
+        (["simulate", "--set", "loop.period_s=2.5"],
+         "vfc-hil: error: --set: loop.period_s: (2.5 s) must be shorter than loop.max_gap_s "
+         "(0.03 s); it is in seconds: did you mean 0.0025 (2.5 ms)?"),
+        (["simulate", "--set", "loop.period_s=0.05"],
+         "vfc-hil: error: --set: loop.period_s: (0.05 s) must be shorter than loop.max_gap_s "
+         "(0.03 s)"),
+        (["simulate", "--set", "loop.max_gap_s=0.1", "--set", "loop.period_s=0.1"],
+         "vfc-hil: error: --set: loop.period_s: (0.1 s) must be shorter than loop.max_gap_s "
+         "(0.1 s)"),
         (["run", "-c", "/nonexistent.yaml"], "vfc-hil: error: /nonexistent.yaml: no such file "
          f"(a shipped config is named without a directory: {SHIPPED})"),
         # Where the README's configs/arm.yaml is not (outside the checkout): the name works.
@@ -69,8 +84,8 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          f"({SHIPPED})"),
         (["run", "-c", "arm", *QUICK, "--set", "bus.interface=nonesuch"],
          "vfc-hil: error: --set: bus.interface: 'nonesuch' is not an in-process bus "
-         "(bus.interface: vfc-inproc, or virtual), which the embedded simulated arm needs; run "
-         "`firmware-sim --config FILE` beside the service"),
+         "(bus.interface: vfc-inproc, or virtual), which the embedded simulated arm needs "
+         "(simulator.embedded); run `firmware-sim --config FILE` beside the service"),
         (["run", "-c", "arm-socketcan", *QUICK, "--set", "simulator.embedded=true"],
          "vfc-hil: error: --set: simulator.embedded: the embedded simulated arm needs an "
          "in-process bus (bus.interface: vfc-inproc, or virtual), not 'socketcan'; run "
@@ -81,10 +96,15 @@ QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.stea
          f"'configs/arm.yaml' (shipped: {SHIPPED})"),
         (["configs", "copy", "arm", "/nonexistent/arm.yaml"],
          "vfc-hil: error: cannot write /nonexistent/arm.yaml: No such file or directory"),
+        (["configs", "schema", "--out", "/nonexistent/config.schema.json"],
+         "vfc-hil: error: cannot write /nonexistent/config.schema.json: No such file or "
+         "directory"),
+        (["configs", "schema", "arm"],
+         "vfc-hil configs schema: error: unrecognized arguments: arm"),
         (["configs", "show"], "vfc-hil configs show: error: the following arguments are "
          "required: NAME"),
         (["configs", "frob"], "vfc-hil configs: error: argument ACTION: invalid choice: 'frob' "
-         "(choose from 'list', 'show', 'copy')"),
+         "(choose from 'list', 'show', 'copy', 'schema')"),
         (["run", "-c", ARM, "--out", "/proc/vfc-hil-run"], "vfc-hil: error: cannot write the run "
          "directory /proc/vfc-hil-run: No such file or directory"),
         (["run", "-c", ARM, *QUICK, "--can-log", "/nonexistent/x.log"],

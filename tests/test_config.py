@@ -578,6 +578,44 @@ def test_existing_out_dir_is_left_untouched(
     assert list(run_dir.iterdir()) == []
 
 
+def test_a_file_s_mistake_names_its_line_and_column(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """file:line:column of the value at fault, as a compiler writes it: an editor or a
+    terminal jumps there."""
+    path = _write(tmp_path, "# my arm\nloop:\n  clock: lockstep\n  period_s: 0\n")
+    assert _simulate(path, tmp_path / "run") == EXIT_USAGE
+    assert capsys.readouterr().err == f"vfc-hil: error: {path}:4:13: loop.period_s: must be > 0\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "sets", "line"),
+    [
+        ("loop:\n  period_s: 2.5\n", [],
+         "FILE:2:13: loop.period_s: (2.5 s) must be shorter than loop.max_gap_s (0.03 s); it is "
+         "in seconds: did you mean 0.0025 (2.5 ms)?"),
+        ("loop:\n  max_gap_s: 0.002\n", [],
+         "FILE:2:14: loop.max_gap_s: (0.002 s) must be longer than loop.period_s (0.0025 s)"),
+        ("loop:\n  period_s: 2.5\n", ["loop.max_gap_s=1"],
+         "--set: loop.max_gap_s: (1 s) must be longer than loop.period_s (2.5 s)"),
+        ("run:\n  duration_s: 0.001\n", [],
+         "FILE:2:15: run.duration_s: (0.001 s) is not one cycle of loop.period_s (0.0025 s): the "
+         "run would have none"),
+        ("run:\n  duration_s: 0.001\n", ["loop.period_s=0.003"],
+         "--set: loop.period_s: (0.003 s) is longer than run.duration_s (0.001 s): the run would "
+         "have none"),
+    ],
+)  # fmt: skip
+def test_a_check_across_keys_names_the_key_given(
+    tmp_path: Path, text: str, sets: list[str], line: str
+) -> None:
+    """The key set last, else the one the file gives; never one that only the defaults gave."""
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path, sets)
+    assert str(info.value) == line.replace("FILE", str(path))
+
+
 def test_config_error_str() -> None:
     assert str(ConfigError("a.yaml", "loop.period_s", "must be > 0")) == (
         "a.yaml: loop.period_s: must be > 0"

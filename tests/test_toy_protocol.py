@@ -33,6 +33,7 @@ from vfc_hil import registry
 from vfc_hil.cli.main import main
 from vfc_hil.config import Clock, Config, ConfigError, load_config
 from vfc_hil.config.constraints import checks, positive
+from vfc_hil.config.json_schema import config_schema
 from vfc_hil.drives import simulators
 from vfc_hil.drives.framedesc import FrameContext, describe_frame, result, unknown_frame
 from vfc_hil.drives.session import DriveInfo
@@ -278,6 +279,23 @@ def test_a_third_party_protocols_keys_are_checked_as_the_services_are(toy: Toy) 
         load_config(None, [f"{NAME}.answer_wait_s=0"])
     with pytest.raises(ConfigError, match=rf"{NAME}\.answer_wait: unknown key"):
         load_config(None, [f"{NAME}.answer_wait=1"])
+
+
+def test_a_third_party_protocols_section_is_in_the_configuration_schema(toy: Toy) -> None:
+    """By its name, among the protocols' after drives, from its section's dataclass and its
+    defaults file; and a protocol drives.protocol may name."""
+    sections = config_schema()["properties"]
+    names = list(sections)
+    protocols = names[names.index("drives") + 1 : names.index("simulator")]
+    assert protocols == ["cia402", "mit", "odrive", NAME]
+    assert sections[NAME] == {
+        "type": "object",
+        "properties": {
+            "answer_wait_s": {"type": "number", "exclusiveMinimum": 0, "default": ANSWER_WAIT_S}
+        },
+        "additionalProperties": False,
+    }
+    assert NAME in sections["drives"]["properties"]["protocol"]["enum"]
 
 
 def test_a_protocol_nobody_registered_is_a_configuration_error(

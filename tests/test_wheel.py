@@ -84,6 +84,9 @@ def test_the_wheel_works_outside_the_checkout(tmp_path: Path) -> None:
         for name in VIEW_STATIC:
             assert name in shipped, f"{name} is not in the wheel"
             assert zf.read(name) == (REPO / name).read_bytes(), name
+        # The schema the shipped configurations name, beside them.
+        schema = "vfc_hil/configs/config.schema.json"
+        assert zf.read(schema) == (CONFIGS / "config.schema.json").read_bytes()
 
     # 2. A fresh environment with the wheel alone, then the running one's third-party packages.
     venv = tmp_path / "venv"

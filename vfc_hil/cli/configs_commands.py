@@ -1,4 +1,5 @@
-"""`vfc-hil configs`: the shipped configurations and sweep suites, listed, shown or copied."""
+"""`vfc-hil configs`: the shipped configurations and sweep suites, listed, shown or copied, and
+the JSON Schema of a configuration file."""
 
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ def cmd_configs(args: argparse.Namespace) -> int:
     from ..config import shipped
 
     action = args.action or "list"
+    if action == "schema":
+        return _schema(args.out)
     if action == "list":
         entries = [(name, shipped.find(name)) for name in shipped.names()]
         suites = [(name, shipped.find_suite(name)) for name in shipped.suite_names()]
@@ -50,4 +53,21 @@ def cmd_configs(args: argparse.Namespace) -> int:
         raise UsageError(f"cannot write {dest}: {exc.strerror or exc}") from None
     print(f"wrote {dest}, a copy of the shipped {filename}")
     print(f"edit it, then: vfc-hil run --config {shlex.quote(str(dest))}")
+    return EXIT_OK
+
+
+def _schema(out: Path | None) -> int:
+    """The configuration file's JSON Schema, printed or written to `out` whole or not at all."""
+    from ..config.json_schema import schema_text
+    from ..rundir.atomic import DiskFault, write_text
+
+    text = schema_text()
+    if out is None:
+        sys.stdout.write(text)
+        return EXIT_OK
+    try:
+        write_text(out, text)
+    except DiskFault as exc:
+        raise UsageError(f"cannot write {out}: {exc.reason}") from None
+    print(f"wrote {out}, the JSON Schema of a configuration file")
     return EXIT_OK

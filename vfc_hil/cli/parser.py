@@ -371,14 +371,15 @@ def _add_view_parser(sub: Any) -> None:
 
 
 def _add_configs_parser(sub: Any) -> None:
-    """`vfc-hil configs list|show|copy`: the shipped configurations, a user's starting point."""
+    """`vfc-hil configs list|show|copy|schema`: the shipped configurations, a user's starting
+    point, and the schema that an editor checks a file by."""
     from ..config import shipped
 
     names = shipped.names_text()
     add_parser = functools.partial(sub.add_parser, epilog=CONFIGS_EXIT_CODES_HELP)
     cfgs = add_parser(
         "configs",
-        help="list, show or copy the configurations shipped with vfc-hil",
+        help="list, show or copy the configurations shipped with vfc-hil; their JSON Schema",
         description=f"The configurations shipped with vfc-hil ({names}). --config of every "
         "command (and of firmware-sim) takes a file, or, where no file of that name exists, "
         "a shipped one by name: `vfc-hil run --config arm`. To change one, copy it, edit the "
@@ -413,4 +414,20 @@ def _add_configs_parser(sub: Any) -> None:
         help="the file to write, or a directory to write NAME.yaml into (default: ./NAME.yaml)",
     )
     copy.add_argument("--force", action="store_true", help="overwrite DEST if it exists")
+    schema = add_action(
+        "schema",
+        help="print the JSON Schema of a configuration file, for an editor's completion",
+        description="The JSON Schema (draft 2020-12) of a configuration file: its sections and "
+        "keys, their types, choices and bounds, defaults and descriptions, generated from the "
+        "configuration's own types (each installed protocol's section too). An editor with the "
+        "YAML language server (VS Code's YAML extension) completes and checks a file whose "
+        "first line names it: `# yaml-language-server: $schema=config.schema.json`, as the "
+        "shipped configurations' do (docs/configuration.md).",
+    )
+    schema.add_argument(
+        "--out",
+        metavar="FILE",
+        type=Path,
+        help="write it to FILE (replaced whole, or left as it was) instead of printing it",
+    )
     _know_their_parsers(actions)

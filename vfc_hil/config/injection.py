@@ -28,6 +28,14 @@ FAULT_NAMES: Final = ", ".join(kind.value for kind in FaultKind)
 SYNTAX: Final = "FAULT[:NODE]@SECONDS"
 NODE_SEPARATOR: Final = ":"
 TIME_SEPARATOR: Final = "@"
+# A spec as parse_fault reads one (white space around each part), for the configuration's
+# JSON Schema: a regular expression that ECMA 262 and Python read alike (the fault names and
+# the separators are letters, hyphens and punctuation that stand for themselves unescaped).
+_SECONDS = r"\+?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][-+]?[0-9]+)?"
+PATTERN: Final = (
+    rf"^\s*({'|'.join(kind.value for kind in FaultKind)})\s*"
+    rf"({NODE_SEPARATOR}\s*[0-9]+\s*)?{TIME_SEPARATOR}\s*{_SECONDS}\s*$"
+)
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,14 @@ def label(name: str) -> str:
     return f"{name.removesuffix(SUFFIX)}{SUFFIX} (shipped)"
 
 
+# The first line of a shipped configuration, which names the schema for the YAML language
+# server (an editor's completion and checks, docs/configuration.md).
+MODELINE = "# yaml-language-server: $schema="
+
+
 def description(text: str) -> str:
-    """The one-line description a configuration's first line gives as a comment ('' if none)."""
-    first = text.split("\n", 1)[0]
+    """The one-line description a configuration's first line gives as a comment ('' if none),
+    after the schema's line if it has one."""
+    lines = text.split("\n", 2)
+    first = lines[1] if lines[0].startswith(MODELINE) and len(lines) > 1 else lines[0]
     return first.lstrip("#").strip() if first.startswith("#") else ""

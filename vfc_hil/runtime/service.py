@@ -124,7 +124,8 @@ def check_can_config(cfg: Config) -> None:
         label, i, key = cfg.origins.blame(["simulator.embedded", "bus.interface"])
         bus = f"an in-process bus (bus.interface: {INTERFACE}, or virtual)"
         if i == 1:
-            message = f"{interface!r} is not {bus}, which the embedded simulated arm needs"
+            message = f"{interface!r} is not {bus}, which the embedded simulated arm needs "
+            message += "(simulator.embedded)"
         else:
             message = f"the embedded simulated arm needs {bus}, not {interface!r}"
         raise ConfigError(
