@@ -93,6 +93,10 @@ def _foreign_fault(cfg: Config) -> FaultSpec | None:
     return next((s for s in cfg.simulator.inject if s.node is not None and s.node not in ids), None)
 
 
+def _not_a_drive(spec: FaultSpec, ids: tuple[int, int]) -> str:
+    return f"node {spec.node} of '{spec}' is not a drive (drives.node_ids: {ids[0]}, {ids[1]})"
+
+
 def check_fault_nodes(cfg: Config) -> None:
     """An injected fault that names a node names one of this arm's drives."""
     spec = _foreign_fault(cfg)
@@ -103,11 +107,7 @@ def check_fault_nodes(cfg: Config) -> None:
     if i == 1:
         message = f"({ids[0]}, {ids[1]}) leave '{spec}' of simulator.inject without its drive"
         raise ConfigError(source, key, message)
-    raise ConfigError(
-        source,
-        key,
-        f"node {spec.node} of '{spec}' is not a drive (drives.node_ids: {ids[0]}, {ids[1]})",
-    )
+    raise ConfigError(source, key, _not_a_drive(spec, ids))
 
 
 def with_injection(cfg: Config, specs: Iterable[str], source: str = "--inject") -> Config:
@@ -122,11 +122,7 @@ def with_injection(cfg: Config, specs: Iterable[str], source: str = "--inject") 
     new = dataclasses.replace(cfg, simulator=simulator)
     spec = _foreign_fault(new)
     if spec is not None:
-        ids = new.drives.node_ids
-        raise ConfigError(
-            source, "", f"node {spec.node} of '{spec}' is not a drive (drives.node_ids: "
-            f"{ids[0]}, {ids[1]})",
-        )  # fmt: skip
+        raise ConfigError(source, "", _not_a_drive(spec, new.drives.node_ids))
     return new
 
 
