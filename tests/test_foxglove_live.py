@@ -1,5 +1,6 @@
 """The live bridge to Foxglove: a lockstep run's telemetry, read by a WebSocket client that
-speaks the Foxglove protocol, equals the run's samples.csv and the MCAP export's bytes."""
+speaks the Foxglove protocol, equals the run's samples.csv and the MCAP export's bytes (its
+ROS 2 messages decoded with rosbags, from the definitions the channels carry)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from typing import Any, cast
 import numpy as np
 import pytest
 import websockets
-from rosbags.typesys import get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from tests.pipes import first_line
 from tests.test_run_telemetry import config, start_run
@@ -28,9 +29,9 @@ from tests.test_telemetry import free_port
 from vfc_hil.cli.main import main
 from vfc_hil.config import Config, ConfigError, load_config
 from vfc_hil.rundir import mcap as mx
+from vfc_hil.rundir import rosmsgs as rm
 from vfc_hil.rundir.samples import read_samples
 from vfc_hil.telemetry.schema import (
-    EVENT_SCHEMA,
     STATUS_SCHEMA,
     decode_batch,
     decode_json,
@@ -47,7 +48,7 @@ MESSAGE_DATA = 0x01  # server binary opcode: subscription id u32, log time u64, 
 WAIT_S = 30.0  # the most any wait below may take
 QUIET_S = 0.5  # after the run's end, this long without a message: everything has arrived
 LISTEN, TIME_WAIT = "0A", "06"  # TCP states in /proc/net/tcp
-STORE = get_typestore(mx.TYPESTORE)
+STORE = rm.RosMessages().store  # the distribution's types and ours
 TOPICS = (mx.JOINT_STATES_TOPIC, mx.SAMPLE_TOPIC, mx.DIAGNOSTICS_TOPIC, fl.STATUS_TOPIC,
           fl.EVENTS_TOPIC)  # fmt: skip
 
@@ -186,7 +187,8 @@ async def _client(
 
 
 def completed(got: Received) -> bool:
-    return any(json.loads(m)["message"] == "completed" for _, m in got.messages[fl.EVENTS_TOPIC])
+    events = [STORE.deserialize_cdr(m, rm.EVENT_TYPE) for _, m in got.messages[fl.EVENTS_TOPIC]]
+    return any(ev.message == "completed" for ev in events)
 
 
 def _alive_threads() -> set[threading.Thread]:
@@ -220,21 +222,25 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
     assert _alive_threads() == threads_before
 
     # The channels are the MCAP file's: names, schemas and encodings.
-    ros = mx.RosMessages()
+    ros = rm.RosMessages()
     described = {
         topic: (c["encoding"], c["schemaName"], c["schemaEncoding"])
         for topic, c in got.channels.items()
     }
     assert described == {
         mx.JOINT_STATES_TOPIC: ("cdr", "sensor_msgs/msg/JointState", "ros2msg"),
-        mx.SAMPLE_TOPIC: ("json", "vfc_hil.Sample", "jsonschema"),
+        mx.SAMPLE_TOPIC: ("cdr", "vfc_hil_msgs/msg/Sample", "ros2msg"),
         mx.DIAGNOSTICS_TOPIC: ("cdr", "diagnostic_msgs/msg/DiagnosticArray", "ros2msg"),
         fl.STATUS_TOPIC: ("json", "vfc_hil.Status", "jsonschema"),
-        fl.EVENTS_TOPIC: ("json", "vfc_hil.Event", "jsonschema"),
+        fl.EVENTS_TOPIC: ("cdr", "vfc_hil_msgs/msg/Event", "ros2msg"),
     }
     schema = {topic: c["schema"] for topic, c in got.channels.items()}
-    assert schema[mx.JOINT_STATES_TOPIC] == ros.msgdef(mx.JOINT_STATE_TYPE).decode()
-    assert json.loads(schema[mx.SAMPLE_TOPIC]) == mx.sample_schema()
+    for topic, (_, typename, encoding) in described.items():
+        if encoding == "ros2msg":
+            assert schema[topic] == ros.msgdef(typename).decode(), topic
+    # A client that knows none of our types decodes them from the channels' definitions.
+    own = get_typestore(Stores.EMPTY)
+    own.register(get_types_from_msg(schema[mx.SAMPLE_TOPIC], rm.SAMPLE_TYPE))
     assert got.server_info["name"] == f"vfc-hil {keys.base}"
 
     # Every JointState equals a sample of the run, value for value and byte for byte.
@@ -249,22 +255,24 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
     assert len(samples) >= len(rows) // 2
     offsets = set()
     for log_time, data in joints:
-        sample = json.loads(samples[log_time])  # the same sample's two messages, one time
-        row = rows[index[sample["cycle"]]]
-        assert sample == row
-        assert samples[log_time] == mx.json_bytes(row)
-        js: Any = STORE.deserialize_cdr(data, mx.JOINT_STATE_TYPE)
+        sample: Any = own.deserialize_cdr(samples[log_time], rm.SAMPLE_TYPE)  # one time: same
+        row = rows[index[sample.cycle]]
+        assert {c: getattr(sample, c) for c in row} == row
+        assert samples[log_time] == ros.sample(row)
+        js: Any = STORE.deserialize_cdr(data, rm.JOINT_STATE_TYPE)
         assert js.name == ["joint1", "joint2"]
         assert js.position.tolist() == [row["q1"], row["q2"]]
         assert js.velocity.tolist() == [row["qd1"], row["qd2"]]
         assert js.effort.tolist() == [row["tau1"], row["tau2"]]
-        assert js.header.stamp.sec * mx.NS_PER_S + js.header.stamp.nanosec == log_time
+        assert js.header.stamp.sec * rm.NS_PER_S + js.header.stamp.nanosec == log_time
         assert data == mx.joint_state(ros, log_time, row)
         offsets.add(log_time - mx.time_ns(row["t"]))
     # One time base: the run laid on the wall clock where the bridge heard its first sample.
     (offset,) = offsets
     assert wall_before <= offset <= wall_after
-    cycles = [json.loads(m)["cycle"] for _, m in got.messages[mx.SAMPLE_TOPIC]]
+    cycles = [
+        STORE.deserialize_cdr(m, rm.SAMPLE_TYPE).cycle for _, m in got.messages[mx.SAMPLE_TOPIC]
+    ]
     assert cycles == sorted(set(cycles))
 
     # Statuses as the service sent them, and their drives as diagnostics at the same time.
@@ -283,8 +291,8 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
     assert diagnostics
     running_seen = False
     for t, data in diagnostics:
-        diag: Any = STORE.deserialize_cdr(data, mx.DIAGNOSTIC_ARRAY_TYPE)
-        assert diag.header.stamp.sec * mx.NS_PER_S + diag.header.stamp.nanosec == t
+        diag: Any = STORE.deserialize_cdr(data, rm.DIAGNOSTIC_ARRAY_TYPE)
+        assert diag.header.stamp.sec * rm.NS_PER_S + diag.header.stamp.nanosec == t
         decoded = [(int(s.level), s.name, s.message, s.hardware_id,
                     [(v.key, v.value) for v in s.values]) for s in diag.status]  # fmt: skip
         options = [
@@ -296,8 +304,8 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
         assert decoded in options
         running_seen |= decoded[0][:3] == (0, "drive 1", "operation enabled")
     assert running_seen
-    events = [decode_json(m, EVENT_SCHEMA) for _, m in got.messages[fl.EVENTS_TOPIC]]
-    assert events[-1]["message"] == "completed"
+    events = [STORE.deserialize_cdr(m, rm.EVENT_TYPE) for _, m in got.messages[fl.EVENTS_TOPIC]]
+    assert (events[-1].kind, events[-1].message) == ("state", "completed")
 
 
 def test_a_client_of_the_old_subprotocol_name_is_refused(
@@ -387,15 +395,15 @@ class FakeWall:
 
 
 def test_the_clock_lays_each_run_on_the_wall_clock_at_its_first_sample() -> None:
-    wall = FakeWall(1_000 * mx.NS_PER_S)
+    wall = FakeWall(1_000 * rm.NS_PER_S)
     clock = fl.LiveClock(wall)
     assert clock.other(None) == wall.ns  # before any sample: the wall clock
-    assert clock.sample(0.5, 200) == 1_000 * mx.NS_PER_S
-    wall.ns += 7 * mx.NS_PER_S  # the clock does not follow the wall within a run
-    assert clock.sample(0.5025, 201) == 1_000 * mx.NS_PER_S + 2_500_000
+    assert clock.sample(0.5, 200) == 1_000 * rm.NS_PER_S
+    wall.ns += 7 * rm.NS_PER_S  # the clock does not follow the wall within a run
+    assert clock.sample(0.5025, 201) == 1_000 * rm.NS_PER_S + 2_500_000
     assert clock.other(0.25) == 999_750_000_000  # a status's t, on the same base
-    assert clock.other(None) == 1_000 * mx.NS_PER_S + 2_500_000  # the latest time given
-    assert clock.sample(0.0, 0) == 1_007 * mx.NS_PER_S  # a lower cycle: a new run, anchored
+    assert clock.other(None) == 1_000 * rm.NS_PER_S + 2_500_000  # the latest time given
+    assert clock.sample(0.0, 0) == 1_007 * rm.NS_PER_S  # a lower cycle: a new run, anchored
 
 
 def _status(state: str, drives: Any) -> bytes:
@@ -404,7 +412,7 @@ def _status(state: str, drives: Any) -> bytes:
 
 @pytest.mark.parametrize(("state", "level"), [("running", 0), ("completed", 0), ("stopped", 2)])
 def test_a_status_and_its_drives_as_diagnostics(state: str, level: int) -> None:
-    clock = fl.LiveClock(FakeWall(5 * mx.NS_PER_S))
+    clock = fl.LiveClock(FakeWall(5 * rm.NS_PER_S))
     clock.sample(0.5, 200)  # the run's time base: t = 1 s is 5.5 s
     tr = fl.Translator(clock)
     drives = [{"node": 1, "state": "operation enabled", "word": 1591},
@@ -413,7 +421,7 @@ def test_a_status_and_its_drives_as_diagnostics(state: str, level: int) -> None:
     status, diag = tr.status(data, lambda topic: True)
     assert (status.topic, status.data, status.log_time) == (fl.STATUS_TOPIC, data, 5_500_000_000)
     assert (diag.topic, diag.log_time) == (mx.DIAGNOSTICS_TOPIC, 5_500_000_000)
-    arr: Any = STORE.deserialize_cdr(diag.data, mx.DIAGNOSTIC_ARRAY_TYPE)
+    arr: Any = STORE.deserialize_cdr(diag.data, rm.DIAGNOSTIC_ARRAY_TYPE)
     assert [(s.level, s.name, s.message, s.hardware_id, [(v.key, v.value) for v in s.values])
             for s in arr.status] == [
         (level, "drive 1", "operation enabled", "1", [("word", "1591")]),
@@ -435,11 +443,14 @@ def test_events_and_samples_only_for_the_topics_wanted() -> None:
     assert [m.topic for m in only_joints] == [mx.JOINT_STATES_TOPIC]
     both = tr.batch(batch, lambda t: True)
     assert [m.topic for m in both] == [mx.JOINT_STATES_TOPIC, mx.SAMPLE_TOPIC]
-    assert json.loads(both[1].data)["cycle"] == 7
-    assert np.float64(json.loads(both[1].data)["tau2"]) == 13.0
+    sample: Any = STORE.deserialize_cdr(both[1].data, rm.SAMPLE_TYPE)
+    assert (sample.t, sample.cycle, sample.q1, sample.tau2) == (1.5, 7, 0.0, 13.0)
     ev = encode_json(event_message("fault", "drive 2: EMCY", cycle=3))
     (m,) = tr.event(ev, lambda t: True)
-    assert (m.topic, m.data) == (fl.EVENTS_TOPIC, ev)
+    got: Any = STORE.deserialize_cdr(m.data, rm.EVENT_TYPE)
+    assert m.topic == fl.EVENTS_TOPIC
+    assert (got.kind, got.cycle, got.message, got.seq) == ("fault", 3, "drive 2: EMCY", -1)
+    assert np.isnan(got.t)
     assert tr.event(ev, lambda t: False) == []
     assert tr.event(b"not json", lambda t: True) == []
 

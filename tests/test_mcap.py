@@ -1,9 +1,12 @@
 """`vfc-hil export RUN_DIR --mcap`: the file read back with the mcap reader, every channel
-decoded (CDR with the rosbags type store, JSON with json) and compared with samples.csv."""
+decoded (CDR with a rosbags type store built from the definitions the file carries, as a reader
+that knows none of our types builds it) and compared with samples.csv, events.jsonl and the CAN
+log. tests/test_rosbag2.py reads the same files with rosbags' own readers."""
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -15,8 +18,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from mcap.reader import make_reader
-from rosbags.typesys import get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from tests.test_telemetry import (
     KEYS,
@@ -30,12 +34,13 @@ from tests.test_telemetry import (
 from vfc_hil.cli import telemetry as commands
 from vfc_hil.cli.main import main
 from vfc_hil.rundir import mcap as mx
+from vfc_hil.rundir import rosmsgs as rm
 from vfc_hil.rundir.samples import COLUMNS, read_samples
 from vfc_hil.telemetry.publisher import TelemetryPublisher
 from vfc_hil.telemetry.session import close_quietly, open_session
 
 QUICK = ("--duration", "0.5", "--set", "run.steady_state_from_s=0", "--no-figures")
-STORE = get_typestore(mx.TYPESTORE)
+ROS = rm.RosMessages()
 
 
 @pytest.fixture(scope="module")
@@ -52,13 +57,59 @@ def run_copy(sim_run: Path, tmp_path: Path) -> Path:
     return Path(shutil.copytree(sim_run, tmp_path / "run"))
 
 
+class Decoder:
+    """CDR decoded by the types the file's own schemas define (nothing of vfc_hil's)."""
+
+    def __init__(self) -> None:
+        self.store = get_typestore(Stores.EMPTY)
+        self.known: set[str] = set()
+
+    def __call__(self, schema: Any, data: bytes) -> Any:
+        assert (schema.encoding, schema.name.count("/")) == ("ros2msg", 2), schema.name
+        if schema.name not in self.known:
+            types = get_types_from_msg(schema.data.decode(), schema.name)
+            self.store.register({k: v for k, v in types.items() if k not in self.store.types})
+            self.known.add(schema.name)
+        return self.store.deserialize_cdr(data, schema.name)
+
+
+DECODE = Decoder()
+
+
 def read_mcap(path: Path) -> dict[str, list[tuple[Any, Any, Any]]]:
-    """Every message by topic: (schema, channel, message)."""
+    """Every message by topic: (schema, channel, message); every channel by ROS 2's convention."""
     by_topic: dict[str, list[tuple[Any, Any, Any]]] = {}
     with path.open("rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert schema is not None, channel.topic
+            assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr")
+            assert schema.data == ROS.msgdef(schema.name)
+            assert channel.metadata == {
+                "offered_qos_profiles": QOS_TEXT,
+                "topic_type_hash": ROS.type_hash(schema.name),
+            }
             by_topic.setdefault(channel.topic, []).append((schema, channel, message))
     return by_topic
+
+
+# What rosbag2 writes of a default publisher's QoS, as Jazzy's MCAP storage plugin writes it.
+QOS_TEXT = """- history: unknown
+  depth: 0
+  reliability: reliable
+  durability: volatile
+  deadline:
+    sec: 9223372036
+    nsec: 854775807
+  lifespan:
+    sec: 9223372036
+    nsec: 854775807
+  liveliness: automatic
+  liveliness_lease_duration:
+    sec: 9223372036
+    nsec: 854775807
+  avoid_ros_namespace_conventions: false"""
 
 
 def exported(run: Path, capsys: pytest.CaptureFixture[str]) -> Path:
@@ -78,12 +129,11 @@ def assert_samples_match(path: Path, run: Path) -> dict[str, list[tuple[Any, Any
 
     joint = msgs[mx.JOINT_STATES_TOPIC]
     assert len(joint) == n
-    for i, (schema, channel, m) in enumerate(joint):
-        assert (schema.name, schema.encoding) == ("sensor_msgs/msg/JointState", "ros2msg")
-        assert channel.message_encoding == "cdr"
+    for i, (schema, _, m) in enumerate(joint):
+        assert schema.name == "sensor_msgs/msg/JointState"
         assert m.log_time == m.publish_time == times[i]
         assert m.sequence == cycles[i]
-        js: Any = STORE.deserialize_cdr(m.data, schema.name)
+        js = DECODE(schema, m.data)
         assert js.header.stamp.sec * 1_000_000_000 + js.header.stamp.nanosec == times[i]
         assert js.name == ["joint1", "joint2"]
         for field, cols in (("position", "q"), ("velocity", "qd"), ("effort", "tau")):
@@ -94,32 +144,45 @@ def assert_samples_match(path: Path, run: Path) -> dict[str, list[tuple[Any, Any
 
     sample = msgs[mx.SAMPLE_TOPIC]
     assert len(sample) == n
-    for i, (schema, channel, m) in enumerate(sample):
-        assert (schema.name, schema.encoding, channel.message_encoding) == (
-            "vfc_hil.Sample",
-            "jsonschema",
-            "json",
-        )
+    for i, (schema, _, m) in enumerate(sample):
+        assert schema.name == "vfc_hil_msgs/msg/Sample"
         assert m.log_time == m.publish_time == times[i]
-        row = json.loads(m.data)
-        assert list(row) == list(COLUMNS)
-        assert row["cycle"] == cycles[i]
-        assert [row[c] for c in COLUMNS] == [samples[c][i] for c in COLUMNS]
+        row = DECODE(schema, m.data)
+        assert row.cycle == cycles[i]
+        assert isinstance(row.cycle, int)
+        assert [getattr(row, c) for c in COLUMNS] == [samples[c][i] for c in COLUMNS]
     return msgs
 
 
 def test_every_channel_decodes_to_samples_csv_exactly(
     run_copy: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    msgs = assert_samples_match(exported(run_copy, capsys), run_copy)
+    out = exported(run_copy, capsys)
+    msgs = assert_samples_match(out, run_copy)
     assert set(msgs) == {mx.JOINT_STATES_TOPIC, mx.SAMPLE_TOPIC, mx.SUMMARY_TOPIC, mx.EVENTS_TOPIC}
     sample = msgs[mx.SAMPLE_TOPIC]
 
-    # The schema names every column with its unit.
-    props = json.loads(sample[0][0].data)["properties"]
-    assert list(props) == list(COLUMNS)
-    assert all(p["description"].endswith("]") for p in props.values())
-    assert props["tau1"]["description"].endswith("[N m]")
+    # The definition has every column, in order, each with its unit in its comment.
+    lines = [line for line in sample[0][0].data.decode().splitlines() if line[:1].isalpha()]
+    fields = {line.split()[1]: line.split()[0] for line in lines}
+    assert list(fields) == list(COLUMNS)
+    assert {k for n, k in fields.items() if n != "cycle"} == {"float64"}
+    assert fields["cycle"] == "int64"
+    units = {line.split()[1]: line.split("# [", 1)[1].split("]")[0] for line in lines}
+    assert (units["tau1"], units["qd1"], units["cycle"]) == ("N m", "rad/s", "1")
+
+    # rosbag2's metadata record: the bag's metadata, its counts and times the file's.
+    meta = yaml.safe_load(metadata_of(out, "rosbag2")["serialized_metadata"])
+    counts = {t: len(m) for t, m in msgs.items()}
+    assert meta["version"] == 9
+    assert meta["storage_identifier"] == "mcap"
+    assert meta["relative_file_paths"] == ["run.mcap"]
+    assert meta["message_count"] == sum(counts.values()) == 403
+    assert meta["starting_time"] == {"nanoseconds_since_epoch": 0}
+    assert meta["duration"] == {"nanoseconds": 500_000_000}  # the last event, a period late
+    assert {t["topic_metadata"]["name"]: t["message_count"]
+            for t in meta["topics_with_message_count"]} == counts  # fmt: skip
+    assert meta["custom_data"]["vfc-hil.command"] == "simulate"
 
 
 def test_the_outcome_at_the_end_and_the_attachments(
@@ -128,15 +191,12 @@ def test_the_outcome_at_the_end_and_the_attachments(
     out = exported(run_copy, capsys)
     summary = json.loads((run_copy / "summary.json").read_text())
     last_t = round(read_samples(run_copy / "samples.csv")["t"][-1] * 1e9)
-    (schema, channel, m), = read_mcap(out)[mx.SUMMARY_TOPIC]  # fmt: skip
-    assert (schema.encoding, channel.message_encoding) == ("jsonschema", "json")
+    (schema, _, m), = read_mcap(out)[mx.SUMMARY_TOPIC]  # fmt: skip
+    assert schema.name == "vfc_hil_msgs/msg/Summary"
     assert m.log_time == m.publish_time == last_t
-    assert json.loads(m.data) == {
-        "outcome": "completed",
-        "stop_reason": None,
-        "source": "summary.json",
-        "summary": summary,
-    }
+    got = DECODE(schema, m.data)
+    assert (got.outcome, got.stop_reason, got.source) == ("completed", "", "summary.json")
+    assert json.loads(got.summary) == summary
     with out.open("rb") as f:
         reader = make_reader(f)
         attached = {a.name: (a.media_type, a.data) for a in reader.iter_attachments()}
@@ -166,15 +226,11 @@ def test_the_drives_final_states_as_diagnostics(
         "2": {"protocol": "cia402", "state": None, "word": None, "answered_stop": False},
     }  # fmt: skip
     path.write_text(json.dumps(summary))
-    (schema, channel, m), = read_mcap(exported(run_copy, capsys))[mx.DIAGNOSTICS_TOPIC]  # fmt: skip
-    assert (schema.name, schema.encoding, channel.message_encoding) == (
-        "diagnostic_msgs/msg/DiagnosticArray",
-        "ros2msg",
-        "cdr",
-    )
+    (schema, _, m), = read_mcap(exported(run_copy, capsys))[mx.DIAGNOSTICS_TOPIC]  # fmt: skip
+    assert schema.name == "diagnostic_msgs/msg/DiagnosticArray"
     last_t = round(read_samples(run_copy / "samples.csv")["t"][-1] * 1e9)
     assert m.log_time == m.publish_time == last_t
-    diag: Any = STORE.deserialize_cdr(m.data, schema.name)
+    diag = DECODE(schema, m.data)
     got = [
         (s.level, s.name, s.message, s.hardware_id, {v.key: v.value for v in s.values})
         for s in diag.status
@@ -190,16 +246,20 @@ def test_the_drives_final_states_as_diagnostics(
 def assert_events_match(
     msgs: dict[str, list[tuple[Any, Any, Any]]], events: list[dict[str, Any]]
 ) -> list[int]:
-    """/vfc/events: each event as it is, in order (sequence its index); returns the times."""
+    """/vfc/events: each event, in order (sequence its index), no time a NaN and no cycle or
+    number -1; returns the times."""
     got = msgs[mx.EVENTS_TOPIC]
     assert len(got) == len(events)
     times = []
-    for i, (schema, channel, m) in enumerate(got):
-        assert (schema.name, schema.encoding, channel.message_encoding) == (
-            "vfc_hil.Event", "jsonschema", "json"
+    for i, (schema, _, m) in enumerate(got):
+        assert schema.name == "vfc_hil_msgs/msg/Event"
+        ev = DECODE(schema, m.data)
+        want = events[i]
+        assert (ev.kind, ev.cycle, ev.message, ev.seq) == (
+            want["kind"], -1 if want["cycle"] is None else want["cycle"], want["message"],
+            want.get("seq", -1),
         )  # fmt: skip
-        assert json.loads(schema.data)["required"] == ["schema", "kind", "t", "cycle", "message"]
-        assert json.loads(m.data) == events[i]
+        assert math.isnan(ev.t) if want["t"] is None else ev.t == want["t"]
         assert m.sequence == i
         assert m.log_time == m.publish_time
         times.append(m.log_time)
@@ -231,9 +291,7 @@ def test_a_run_without_events_jsonl_gets_its_start_and_end_from_the_summary(
          "message": "completed"},
     ]  # fmt: skip
     assert_events_match(read_mcap(out), events)
-    with out.open("rb") as f:
-        (md,) = list(make_reader(f).iter_metadata())
-    assert md.metadata["events_source"] == (
+    assert metadata_of(out)["events_source"] == (
         "summary.json: only the start and the end it implies (no events.jsonl)"
     )
 
@@ -267,7 +325,7 @@ def test_a_lockstep_run_exports_its_drives(tmp_path: Path) -> None:
     assert main([*argv, "--duration", "0.1"]) == 0  # the last --duration wins
     assert main(["export", str(run), "--mcap"]) == 0
     (schema, _, m), = read_mcap(run / "run.mcap")[mx.DIAGNOSTICS_TOPIC]  # fmt: skip
-    diag: Any = STORE.deserialize_cdr(m.data, schema.name)
+    diag = DECODE(schema, m.data)
     statuses = diag.status
     assert [(s.level, s.name) for s in statuses] == [(0, "drive 1"), (0, "drive 2")]
     assert statuses[0].values[0].value == "cia402"
@@ -279,9 +337,9 @@ FIRST_START = {"arm.yaml": "SYNC", "arm-odrive.yaml": "Get_Encoder_Estimates req
                "arm-mit.yaml": "command"}  # fmt: skip
 
 
-def metadata_of(path: Path) -> dict[str, str]:
+def metadata_of(path: Path, name: str = "vfc-hil") -> dict[str, str]:
     with path.open("rb") as f:
-        (md,) = list(make_reader(f).iter_metadata())
+        (md,) = [md for md in make_reader(f).iter_metadata() if md.name == name]
     return dict(md.metadata)
 
 
@@ -321,20 +379,23 @@ def test_the_can_log_frame_by_frame_on_the_runs_clock(
     assert protocol == {"arm.yaml": "cia402", "arm-odrive.yaml": "odrive",
                         "arm-mit.yaml": "mit"}[config]  # fmt: skip
     described = []
-    for i, ((schema, channel, m), fr) in enumerate(zip(got, frames, strict=True)):
-        assert (schema.name, schema.encoding, channel.message_encoding) == (
-            "vfc_hil.CanFrame", "jsonschema", "json"
-        )  # fmt: skip
-        body = json.loads(m.data)
+    for i, ((schema, _, m), fr) in enumerate(zip(got, frames, strict=True)):
+        assert schema.name == "vfc_hil_msgs/msg/CanFrame"
+        body = DECODE(schema, m.data)
         assert m.sequence == i
-        assert m.log_time == m.publish_time == max(0, round(body["t"] * 1e9))
+        assert m.log_time == m.publish_time == max(0, round(body.t * 1e9))
         want = describe_frame(protocol, ctx, fr)
         described.append(want)
-        assert body == {
-            "t": body["t"], "timestamp": fr.timestamp, "arbitration_id": fr.arbitration_id,
-            "is_extended_id": fr.is_extended_id, "dlc": fr.dlc, "data": bytes(fr.data).hex(),
-            "is_error_frame": fr.is_error_frame, "is_remote_frame": fr.is_remote_frame, **want,
-        }  # fmt: skip
+        assert (body.timestamp, body.arbitration_id, body.is_extended_id, body.dlc,
+                bytes(body.data), body.is_error_frame, body.is_remote_frame) == (
+            fr.timestamp, fr.arbitration_id, fr.is_extended_id, fr.dlc, bytes(fr.data),
+            fr.is_error_frame, fr.is_remote_frame)  # fmt: skip
+        assert (body.kind, body.node, body.meaning) == (
+            want["kind"], -1 if want["node"] is None else want["node"], want["meaning"]
+        )  # fmt: skip
+        assert {kv.key: kv.value for kv in body.values} == {
+            k: v if isinstance(v, str) else json.dumps(v) for k, v in want["values"].items()
+        }
         assert want["kind"] not in ("unknown", "malformed"), want
     starts = cycle_starts(protocol, ctx, described)
     assert described[starts[0]]["kind"] == FIRST_START[config]
@@ -345,7 +406,7 @@ def test_the_can_log_frame_by_frame_on_the_runs_clock(
     start_ns = [got[i][2].log_time for i in starts]
     assert start_ns[:cycles] == sample_ns  # cycle k's start at its sample's time
     # Start-up before the first cycle: negative t, log time 0.
-    before = [json.loads(got[i][2].data)["t"] for i in range(starts[0])]
+    before = [DECODE(got[i][0], got[i][2].data).t for i in range(starts[0])]
     assert before
     assert all(t < 0 for t in before)
     assert {got[i][2].log_time for i in range(starts[0])} == {0}
@@ -395,9 +456,10 @@ def test_a_can_log_cut_short_gives_the_frames_before_the_cut(
     path = run_copy / "summary.json"
     path.write_text(json.dumps({**json.loads(path.read_text()), "can_log": "can.log"}))
     out = exported(run_copy, capsys)
-    got = [json.loads(m.data) for _, _, m in read_mcap(out)[mx.CAN_TOPIC]]
+    got = [DECODE(schema, m.data) for schema, _, m in read_mcap(out)[mx.CAN_TOPIC]]
     tpdo_t = pytest.approx(1e-4, abs=1e-6)
-    assert [(g["kind"], g["t"]) for g in got] == [("SYNC", 0.0), ("TPDO1", tpdo_t)]
+    assert [(g.kind, g.t) for g in got] == [("SYNC", 0.0), ("TPDO1", tpdo_t)]
+    assert [bytes(g.data) for g in got] == [b"\x01", bytes.fromhex("3703000000000000")]
     note = metadata_of(out)["can_frames"]
     assert note.startswith("2 frames of can.log (cia402); the log is read up to there: ")
     with out.open("rb") as f:
@@ -480,7 +542,7 @@ def test_a_failed_write_leaves_nothing(
         stream.write(b"partial")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(mx, "_write", full)
+    monkeypatch.setattr(mx, "write_mcap", full)
     before = _listing(run_copy)
     assert main(["export", str(run_copy), "--mcap"]) == 2
     err = capsys.readouterr().err
@@ -531,10 +593,10 @@ def test_record_writes_the_mcap_of_its_recording(tmp_path: Path) -> None:
     assert record_mcap(out) == 0
     msgs = assert_samples_match(out / "run.mcap", out)
     assert len(msgs[mx.JOINT_STATES_TOPIC]) == 60
-    (_, _, m), = msgs[mx.SUMMARY_TOPIC]  # fmt: skip
-    got = json.loads(m.data)
-    assert (got["outcome"], got["source"]) == ("service ended", "recording.json")
-    assert got["summary"] == json.loads((out / "recording.json").read_text())
+    (schema, _, m), = msgs[mx.SUMMARY_TOPIC]  # fmt: skip
+    got = DECODE(schema, m.data)
+    assert (got.outcome, got.source) == ("service ended", "recording.json")
+    assert json.loads(got.summary) == json.loads((out / "recording.json").read_text())
     with (out / "run.mcap").open("rb") as f:
         names = [att.name for att in make_reader(f).iter_attachments()]
     assert names == ["recording.json"]
@@ -568,7 +630,7 @@ def test_an_mcap_file_not_written_is_exit_1_and_the_recording_kept(
         stream.write(b"partial")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(mx, "_write", full)
+    monkeypatch.setattr(mx, "write_mcap", full)
     out = tmp_path / "rec"
     assert record_mcap(out) == 1
     err = capsys.readouterr().err
@@ -617,6 +679,6 @@ def test_sigterm_ends_an_mcap_recording_with_its_file(tmp_path: Path) -> None:
     assert stdout.splitlines()[-1] == f"wrote {out}/run.mcap"
     msgs = assert_samples_match(out / "run.mcap", out)
     assert len(msgs[mx.SAMPLE_TOPIC]) == 95
-    (_, _, m), = msgs[mx.SUMMARY_TOPIC]  # fmt: skip
-    assert json.loads(m.data)["outcome"] == "interrupted"
+    (schema, _, m), = msgs[mx.SUMMARY_TOPIC]  # fmt: skip
+    assert DECODE(schema, m.data).outcome == "interrupted"
     assert not list(out.glob("*.tmp"))

@@ -1,9 +1,12 @@
-"""One MCAP file from a run directory, for the tools of the field (Foxglove, Lichtblick, rosbag2).
-
-The joint states and the drives' states are ROS 2 messages in CDR (`sensor_msgs/msg/JointState`,
-`diagnostic_msgs/msg/DiagnosticArray`), their definitions and serialisation rosbags' (the
-humble type store: both messages are the same in every ROS 2 distribution since); the full
-sample and the run's outcome are JSON under JSON Schemas of our own, which Foxglove reads.
+"""One MCAP file from a run directory, for the tools of the field (Foxglove, Lichtblick,
+PlotJuggler, rosbag2, rosbags), written by ROS 2's convention (vfc_hil.rundir.rosbag2): every
+channel a ROS 2 message in CDR (vfc_hil.rundir.rosmsgs), which rosbag2 and rosbags read whole
+and Foxglove decodes from the definitions the file carries. The joint states and the drives'
+states are `sensor_msgs/msg/JointState` and `diagnostic_msgs/msg/DiagnosticArray`; the full
+sample, the events, the CAN frames and the run's outcome are the project's own types
+(`vfc_hil_msgs/msg/Sample`, `Event`, `CanFrame`, `Summary`), their fields the telemetry's JSON
+keys. The documents themselves (config.yaml, summary.json, events.jsonl, the CAN log) are
+attached as they are.
 
 Times: every message's log and publish time, and a JointState's header.stamp, is the sample's
 SYNC time t in nanoseconds, round(t * 1e9), counted from the run's start at 0 (the Unix epoch):
@@ -30,19 +33,18 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from mcap.writer import Writer
-from rosbags.typesys import Stores, get_typestore
 
 from ..config import ConfigError, load_config
 from ..drives.framedesc import FrameContext, describe_frame
 from ..errors import UsageError
-from ..telemetry.schema import EVENT_KINDS, EVENT_SCHEMA, encode_json
+from . import rosbag2
 from .canlog import LOCKSTEP, cycle_starts, media_type, read_can_log, run_times
 from .events import read_events_from
 from .layout import (
@@ -53,36 +55,28 @@ from .layout import (
     SUMMARY_FILENAME,
     is_run_dir,
 )
+from .rosmsgs import (
+    CAN_FRAME_TYPE,
+    CDR,
+    DIAGNOSTIC_ARRAY_TYPE,
+    EVENT_TYPE,
+    JOINT_STATE_TYPE,
+    NS_PER_S,
+    ROS2MSG,
+    SAMPLE_TYPE,
+    SUMMARY_TYPE,
+    RosMessages,
+)
 from .samples import COLUMNS, LogReadError, read_samples
 from .samples import FILENAME as SAMPLES_FILENAME
 
-TYPESTORE = Stores.ROS2_HUMBLE
-NS_PER_S = 1_000_000_000
-
 JOINT_STATES_TOPIC = "/joint_states"
-JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
-JOINT_NAMES = ("joint1", "joint2")
 SAMPLE_TOPIC = "/vfc/sample"
-SAMPLE_SCHEMA = "vfc_hil.Sample"
 EVENTS_TOPIC = "/vfc/events"
-EVENT_SCHEMA_NAME = "vfc_hil.Event"
 CAN_TOPIC = "/can/frames"
-CAN_SCHEMA = "vfc_hil.CanFrame"
 SUMMARY_TOPIC = "/vfc/summary"
-SUMMARY_SCHEMA = "vfc_hil.Summary"
 DIAGNOSTICS_TOPIC = "/diagnostics"
-DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
-DIAGNOSTIC_STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
-KEY_VALUE_TYPE = "diagnostic_msgs/msg/KeyValue"
-TIME_TYPE = "builtin_interfaces/msg/Time"
-HEADER_TYPE = "std_msgs/msg/Header"
-FRAME_ID = ""  # joint space: no tf frame
-DRIVE_NAME = "drive {node}"
-LEVEL_OK = 0  # diagnostic_msgs/DiagnosticStatus.OK
-LEVEL_ERROR = 2  # diagnostic_msgs/DiagnosticStatus.ERROR
 COMPLETED = "completed"  # the outcome whose drives are OK
-SUMMARY_DRIVE_KEYS = ("protocol", "word", "answered_stop")  # of summary.json's drives
-ROS2MSG, CDR, JSONSCHEMA, JSON = "ros2msg", "cdr", "jsonschema", "json"
 METADATA_NAME = "vfc-hil"
 # What is attached, when the run directory has it, with its media type.
 ATTACHMENTS = {
@@ -98,66 +92,11 @@ EVENTS_SOURCES = {
     RECORDING_FILENAME: "recording.json: the events the recording heard",
     SUMMARY_FILENAME: "summary.json: only the start and the end it implies (no events.jsonl)",
 }
-
-# samples.csv's columns: (unit, what), for the sample schema's descriptions.
-COLUMN_DOC: dict[str, tuple[str, str]] = {
-    "t": ("s", "the SYNC's time, from the run's start (nominal in lockstep and offline)"),
-    "cycle": ("1", "the control cycle's number, from 0"),
-    "q1": ("rad", "joint 1's angle"),
-    "q2": ("rad", "joint 2's angle"),
-    "qd1": ("rad/s", "joint 1's Euler velocity estimate"),
-    "qd2": ("rad/s", "joint 2's Euler velocity estimate"),
-    "x1": ("m", "the tip's x1"),
-    "x2": ("m", "the tip's x2"),
-    "xd1": ("m/s", "the tip's velocity, x1"),
-    "xd2": ("m/s", "the tip's velocity, x2"),
-    "v1": ("m/s", "the velocity field v(x), x1"),
-    "v2": ("m/s", "the velocity field v(x), x2"),
-    "e_c": ("m", "the signed contouring error, positive inside the contour"),
-    "speed": ("m/s", "the tip's speed"),
-    "tau1": ("N m", "joint 1's commanded torque, as the drive received it"),
-    "tau2": ("N m", "joint 2's commanded torque, as the drive received it"),
-}
 INTEGER_COLUMNS = frozenset({"cycle"})
 
 
 class ExportError(UsageError):
     """The run directory cannot be exported, or the file not written; one line for the user."""
-
-
-def sample_schema() -> dict[str, Any]:
-    """The JSON Schema of /vfc/sample: one property per samples.csv column, with its unit."""
-    props = {
-        name: {
-            "type": "integer" if name in INTEGER_COLUMNS else "number",
-            "description": f"{COLUMN_DOC[name][1]} [{COLUMN_DOC[name][0]}]",
-        }
-        for name in COLUMNS
-    }
-    return {
-        "title": SAMPLE_SCHEMA,
-        "description": "One control cycle's sample, a row of samples.csv (SI units)",
-        "type": "object",
-        "properties": props,
-        "required": list(COLUMNS),
-    }
-
-
-def summary_schema() -> dict[str, Any]:
-    """The JSON Schema of /vfc/summary: the outcome, and the document it came from in full."""
-    return {
-        "title": SUMMARY_SCHEMA,
-        "description": "How the run ended, at its end: outcome and stop reason, and the whole "
-        "summary.json (vfc-hil/summary/1) or, for a recording, recording.json",
-        "type": "object",
-        "properties": {
-            "outcome": {"type": "string", "description": "completed, stopped, interrupted, ..."},
-            "stop_reason": {"type": ["string", "null"], "description": "why it stopped"},
-            "source": {"type": "string", "description": "the file the summary is"},
-            "summary": {"type": "object", "description": "that file's content"},
-        },
-        "required": ["outcome", "stop_reason", "source", "summary"],
-    }
 
 
 def sample_rows(samples: Mapping[str, npt.NDArray[Any]]) -> Iterator[dict[str, Any]]:
@@ -177,54 +116,6 @@ def joint_state(ros: RosMessages, ns: int, row: Mapping[str, Any]) -> bytes:
     return ros.joint_state(
         ns, [row["q1"], row["q2"]], [row["qd1"], row["qd2"]], [row["tau1"], row["tau2"]]
     )
-
-
-def event_schema() -> dict[str, Any]:
-    """The JSON Schema of /vfc/events: a vfc-hil/event/1 object as the service published it."""
-    return {
-        "title": EVENT_SCHEMA_NAME,
-        "description": "What the service said, when (vfc-hil/event/1, docs/telemetry.md)",
-        "type": "object",
-        "properties": {
-            "schema": {"const": EVENT_SCHEMA},
-            "kind": {"enum": list(EVENT_KINDS), "description": "a change of state, a fault, "
-                     "or a stop (requested or happened)"},
-            "t": {"type": ["number", "null"], "description": "time in the run, if known [s]"},
-            "cycle": {"type": ["integer", "null"], "description": "cycle, when it applies"},
-            "message": {"type": "string", "description": "one line for a person"},
-            "seq": {"type": "integer", "minimum": 0,
-                    "description": "the event's number in the run, in the order said"},
-        },
-        "required": ["schema", "kind", "t", "cycle", "message"],
-    }  # fmt: skip
-
-
-def can_frame_schema() -> dict[str, Any]:
-    """The JSON Schema of /can/frames: a frame as the log has it, and what it means."""
-    return {
-        "title": CAN_SCHEMA,
-        "description": "One CAN frame of the run's log (vfc-hil run --can-log), decoded in the "
-        "run's drive protocol",
-        "type": "object",
-        "properties": {
-            "t": {"type": "number", "description": "time on the run's clock, negative before "
-                  "the first cycle [s]"},
-            "timestamp": {"type": "number", "description": "the log's own timestamp [s]"},
-            "arbitration_id": {"type": "integer", "description": "the CAN identifier"},
-            "is_extended_id": {"type": "boolean", "description": "a 29-bit identifier"},
-            "dlc": {"type": "integer", "description": "data length code"},
-            "data": {"type": "string", "description": "the data bytes, hex"},
-            "is_error_frame": {"type": "boolean", "description": "an error frame"},
-            "is_remote_frame": {"type": "boolean", "description": "a remote frame (RTR)"},
-            "kind": {"type": "string", "description": "SYNC, RPDO1, TPDO1, Set_Input_Torque, "
-                     "reply, ..., unknown, malformed"},
-            "node": {"type": ["integer", "null"], "description": "the drive it is from or for"},
-            "meaning": {"type": "string", "description": "one line for a person"},
-            "values": {"type": "object", "description": "the decoded fields, by name and unit"},
-        },
-        "required": ["t", "timestamp", "arbitration_id", "is_extended_id", "dlc", "data",
-                     "is_error_frame", "is_remote_frame", "kind", "node", "meaning", "values"],
-    }  # fmt: skip
 
 
 def time_ns(t: float) -> int:
@@ -258,13 +149,8 @@ def event_ns(
 
 
 def json_bytes(obj: Any) -> bytes:
-    """Compact JSON, as every JSON channel carries it (here and live, vfc_hil.view.foxglove)."""
+    """Compact JSON: a summary's document in /vfc/summary, a JSON channel's message live."""
     return json.dumps(obj, separators=(",", ":")).encode("utf-8")
-
-
-def _text(value: Any) -> str:
-    """A diagnostic value: a string as it is, anything else as JSON (null, true, 592)."""
-    return value if isinstance(value, str) else json.dumps(value)
 
 
 def _read_document(run_dir: Path) -> tuple[str, dict[str, Any]] | None:
@@ -282,106 +168,81 @@ def _read_document(run_dir: Path) -> tuple[str, dict[str, Any]] | None:
     return None
 
 
-class RosMessages:
-    """The ROS 2 messages we write, built and serialised with the rosbags type store; the file's
-    and the live bridge's (vfc_hil.view.foxglove), so that both carry the same bytes."""
+class RosWriter:
+    """An MCAP writer by rosbag2's convention (vfc_hil.rundir.rosbag2): one schema per type, one
+    channel per topic, each message counted for the bag's metadata."""
 
-    def __init__(self) -> None:
-        self.store = get_typestore(TYPESTORE)
-        self.types = self.store.types
+    def __init__(self, stream: Any, ros: RosMessages) -> None:
+        self.ros = ros
+        self.w = Writer(stream)
+        self.w.start(profile=rosbag2.PROFILE)
+        self.schemas: dict[str, int] = {}
+        self.topics: dict[int, tuple[str, str]] = {}  # channel -> (topic, type)
+        self.counts: dict[int, int] = {}
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
 
-    def msgdef(self, typename: str) -> bytes:
-        return self.store.generate_msgdef(typename, ros_version=2)[0].encode("utf-8")
+    def channel(self, topic: str, typename: str) -> int:
+        if typename not in self.schemas:
+            definition = self.ros.msgdef(typename)
+            self.schemas[typename] = self.w.register_schema(typename, ROS2MSG, definition)
+        metadata = rosbag2.channel_metadata(self.ros.type_hash(typename))
+        channel = self.w.register_channel(topic, CDR, self.schemas[typename], metadata)
+        self.topics[channel] = (topic, typename)
+        self.counts[channel] = 0
+        return channel
 
-    def header(self, ns: int) -> Any:
-        sec, nanosec = divmod(ns, NS_PER_S)
-        stamp = self.types[TIME_TYPE](sec=sec, nanosec=nanosec)
-        return self.types[HEADER_TYPE](stamp=stamp, frame_id=FRAME_ID)
+    def add(self, channel: int, ns: int, data: bytes, sequence: int = 0) -> None:
+        """One message, its log and publish time `ns`."""
+        self.w.add_message(channel, log_time=ns, publish_time=ns, data=data, sequence=sequence)
+        self.counts[channel] += 1
+        self.first_ns = ns if self.first_ns is None else min(self.first_ns, ns)
+        self.last_ns = ns if self.last_ns is None else max(self.last_ns, ns)
 
-    def cdr(self, msg: Any, typename: str) -> bytes:
-        return bytes(self.store.serialize_cdr(msg, typename))
-
-    def joint_state(self, ns: int, q: list[float], qd: list[float], tau: list[float]) -> bytes:
-        msg = self.types[JOINT_STATE_TYPE](
-            header=self.header(ns),
-            name=list(JOINT_NAMES),
-            position=np.array(q, dtype=np.float64),
-            velocity=np.array(qd, dtype=np.float64),
-            effort=np.array(tau, dtype=np.float64),
+    def info(self, file_name: str, custom: Mapping[str, str]) -> rosbag2.BagInfo:
+        """What the bag's metadata says of the messages added so far, in the file `file_name`."""
+        topics = tuple(
+            rosbag2.Topic(topic, typename, self.ros.type_hash(typename), self.counts[channel])
+            for channel, (topic, typename) in self.topics.items()
         )
-        return self.cdr(msg, JOINT_STATE_TYPE)
-
-    def diagnostics(
-        self,
-        ns: int,
-        drives: Mapping[str, Any],
-        ok: bool,
-        keys: Sequence[str] = SUMMARY_DRIVE_KEYS,
-    ) -> bytes:
-        """A status `drive N` per drive (node -> its dict), its message the state's name and its
-        values those of `keys`, OK or ERROR for all."""
-        kv = self.types[KEY_VALUE_TYPE]
-        status = [
-            self.types[DIAGNOSTIC_STATUS_TYPE](
-                level=np.uint8(LEVEL_OK if ok else LEVEL_ERROR),
-                name=DRIVE_NAME.format(node=node),
-                message=str(d.get("state") or "unknown"),
-                hardware_id=str(node),
-                values=[kv(key=key, value=_text(d.get(key))) for key in keys],
-            )
-            for node, d in drives.items()
-            if isinstance(d, dict)
-        ]
-        msg = self.types[DIAGNOSTIC_ARRAY_TYPE](header=self.header(ns), status=status)
-        return self.cdr(msg, DIAGNOSTIC_ARRAY_TYPE)
+        return rosbag2.BagInfo(file_name, topics, self.first_ns, self.last_ns, custom)
 
 
-def _write(stream: Any, run_dir: Path, samples: dict[str, npt.NDArray[np.float64]]) -> None:
+def write_mcap(
+    stream: Any, run_dir: Path, samples: dict[str, npt.NDArray[np.float64]], file_name: str
+) -> rosbag2.BagInfo:
+    """The run directory as an MCAP file named `file_name` into `stream`; what a bag's
+    metadata.yaml says of it."""
     ros = RosMessages()
     doc = _read_document(run_dir)
-    w = Writer(stream)
-    w.start()
-    js_schema = w.register_schema(JOINT_STATE_TYPE, ROS2MSG, ros.msgdef(JOINT_STATE_TYPE))
-    js = w.register_channel(JOINT_STATES_TOPIC, CDR, js_schema)
-    sample_id = w.register_schema(SAMPLE_SCHEMA, JSONSCHEMA, json_bytes(sample_schema()))
-    sample_ch = w.register_channel(SAMPLE_TOPIC, JSON, sample_id)
+    w = RosWriter(stream, ros)
+    js = w.channel(JOINT_STATES_TOPIC, JOINT_STATE_TYPE)
+    sample_ch = w.channel(SAMPLE_TOPIC, SAMPLE_TYPE)
     end_ns = 0
     for row in sample_rows(samples):
         ns = time_ns(row["t"])
         end_ns = ns
         seq = row["cycle"]
-        data = joint_state(ros, ns, row)
-        w.add_message(js, log_time=ns, publish_time=ns, data=data, sequence=seq)
-        w.add_message(sample_ch, log_time=ns, publish_time=ns, data=json_bytes(row), sequence=seq)
+        w.add(js, ns, joint_state(ros, ns, row), seq)
+        w.add(sample_ch, ns, ros.sample(row), seq)
     events_source, events = read_events_from(run_dir)
     if events:
-        ev_schema = w.register_schema(EVENT_SCHEMA_NAME, JSONSCHEMA, json_bytes(event_schema()))
-        ev_ch = w.register_channel(EVENTS_TOPIC, JSON, ev_schema)
+        ev_ch = w.channel(EVENTS_TOPIC, EVENT_TYPE)
         period = None if doc is None else doc[1].get("period_s")
         period = float(period) if isinstance(period, (int, float)) and period > 0 else None
         for i, ev in enumerate(events):
-            ns = event_ns(ev, samples["cycle"], samples["t"], period)
-            w.add_message(ev_ch, log_time=ns, publish_time=ns, data=json_bytes(ev), sequence=i)
+            w.add(ev_ch, event_ns(ev, samples["cycle"], samples["t"], period), ros.event(ev), i)
     if doc is not None:
         source, content = doc
         outcome = str(content.get("outcome"))
-        summary_id = w.register_schema(SUMMARY_SCHEMA, JSONSCHEMA, json_bytes(summary_schema()))
-        summary_ch = w.register_channel(SUMMARY_TOPIC, JSON, summary_id)
-        message = {
-            "outcome": outcome,
-            "stop_reason": content.get("stop_reason"),
-            "source": source,
-            "summary": content,
-        }
-        w.add_message(summary_ch, log_time=end_ns, publish_time=end_ns, data=json_bytes(message))
+        summary_ch = w.channel(SUMMARY_TOPIC, SUMMARY_TYPE)
+        summary = ros.summary(outcome, content.get("stop_reason"), source,
+                              json_bytes(content).decode("utf-8"))  # fmt: skip
+        w.add(summary_ch, end_ns, summary)
         drives = content.get("drives")
         if isinstance(drives, dict) and drives:
-            diag_schema = w.register_schema(
-                DIAGNOSTIC_ARRAY_TYPE, ROS2MSG, ros.msgdef(DIAGNOSTIC_ARRAY_TYPE)
-            )
-            diag = w.register_channel(DIAGNOSTICS_TOPIC, CDR, diag_schema)
-            data = ros.diagnostics(end_ns, drives, ok=outcome == COMPLETED)
-            w.add_message(diag, log_time=end_ns, publish_time=end_ns, data=data)
+            diag = w.channel(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY_TYPE)
+            w.add(diag, end_ns, ros.diagnostics(end_ns, drives, ok=outcome == COMPLETED))
     metadata = {"time_base": "run-relative: t = 0 s at the Unix epoch"}
     metadata["can_frames"], can_path = _write_can(w, run_dir, doc, samples, end_ns)
     if doc is not None:
@@ -389,12 +250,12 @@ def _write(stream: Any, run_dir: Path, samples: dict[str, npt.NDArray[np.float64
         metadata.update({k: str(content[k]) for k in ("command", "mode", "controller")
                          if k in content})  # fmt: skip
     metadata["events_source"] = "none" if events_source is None else EVENTS_SOURCES[events_source]
-    w.add_metadata(METADATA_NAME, metadata)
+    w.w.add_metadata(METADATA_NAME, metadata)
     for name, kind in ATTACHMENTS.items():
         path = run_dir / name
         if path.is_file():
             created = path.stat().st_mtime_ns
-            w.add_attachment(
+            w.w.add_attachment(
                 create_time=created,
                 log_time=end_ns,
                 name=name,
@@ -402,14 +263,17 @@ def _write(stream: Any, run_dir: Path, samples: dict[str, npt.NDArray[np.float64
                 data=path.read_bytes(),
             )
     if can_path is not None:
-        w.add_attachment(
+        w.w.add_attachment(
             create_time=can_path.stat().st_mtime_ns,
             log_time=end_ns,
             name=can_path.name,
             media_type=media_type(can_path),
             data=can_path.read_bytes(),
         )
-    w.finish()  # type: ignore[no-untyped-call]  # mcap 1.6 leaves it unannotated
+    info = w.info(file_name, {f"{METADATA_NAME}.{k}": v for k, v in metadata.items()})
+    w.w.add_metadata(rosbag2.RECORD_NAME, {rosbag2.RECORD_KEY: rosbag2.serialized_metadata(info)})
+    w.w.finish()  # type: ignore[no-untyped-call]  # mcap 1.6 leaves it unannotated
+    return info
 
 
 def _frame_context(run_dir: Path, content: Mapping[str, Any]) -> tuple[str | None, FrameContext]:
@@ -438,7 +302,7 @@ def _no_can_log(doc: tuple[str, dict[str, Any]] | None) -> str:
 
 
 def _write_can(
-    w: Writer,
+    w: RosWriter,
     run_dir: Path,
     doc: tuple[str, dict[str, Any]] | None,
     samples: dict[str, npt.NDArray[np.float64]],
@@ -468,8 +332,7 @@ def _write_can(
         t0=t0,
     )
     if frames:
-        schema = w.register_schema(CAN_SCHEMA, JSONSCHEMA, json_bytes(can_frame_schema()))
-        channel = w.register_channel(CAN_TOPIC, JSON, schema)
+        channel = w.channel(CAN_TOPIC, CAN_FRAME_TYPE)
         for i, (msg, d, ft) in enumerate(zip(frames, described, times, strict=True)):
             message = {
                 "t": ft,
@@ -477,15 +340,12 @@ def _write_can(
                 "arbitration_id": msg.arbitration_id,
                 "is_extended_id": msg.is_extended_id,
                 "dlc": msg.dlc,
-                "data": bytes(msg.data).hex(),
+                "data": bytes(msg.data),
                 "is_error_frame": msg.is_error_frame,
                 "is_remote_frame": msg.is_remote_frame,
                 **d,
             }
-            ns = max(0, time_ns(ft))
-            # encode_json: a NaN an ODrive sends for a missing estimate becomes null.
-            w.add_message(channel, log_time=ns, publish_time=ns, data=encode_json(message),
-                          sequence=i)  # fmt: skip
+            w.add(channel, max(0, time_ns(ft)), w.ros.can_frame(message), i)
     note = f"{len(frames)} frames of {named} ({protocol or 'protocol unknown'})"
     if log.error is not None:
         note += f"; the log is read up to there: {log.error}"
@@ -494,18 +354,40 @@ def _write_can(
     return note, path
 
 
-def check_out(out: Path, force: bool) -> str | None:
-    """Why `out` cannot be written, or None; creates nothing."""
-    if out.is_dir():  # before --force's advice: it would not help
-        return f"{out} is a directory: give the file to write, e.g. {out / MCAP_FILENAME}"
-    if out.exists() and not force:
-        return f"{out} exists: --force overwrites it"
+def parent_problem(out: Path) -> str | None:
+    """Why nothing can be made at `out` (its directory missing, or not ours to write), or None."""
     parent = out.absolute().parent
     if not parent.is_dir():
         return f"cannot write {out}: no directory {parent}"
     if not os.access(parent, os.W_OK | os.X_OK):
         return f"cannot write {out}: permission denied"
     return None
+
+
+def check_out(out: Path, force: bool) -> str | None:
+    """Why `out` cannot be written, or None; creates nothing."""
+    if out.is_dir():  # before --force's advice: it would not help
+        return f"{out} is a directory: give the file to write, e.g. {out / MCAP_FILENAME}"
+    if out.exists() and not force:
+        return f"{out} exists: --force overwrites it"
+    return parent_problem(out)
+
+
+def check_run_dir(run_dir: Path) -> None:
+    """ExportError unless `run_dir` is a run directory of ours."""
+    if not run_dir.is_dir() or not is_run_dir(run_dir):
+        raise ExportError(
+            f"{run_dir}: not a vfc-hil run directory (no summary.json, recording.json or "
+            "samples.csv of ours)"
+        )
+
+
+def read_run_samples(run_dir: Path) -> dict[str, npt.NDArray[np.float64]]:
+    """The run's samples.csv; ExportError when it cannot be read."""
+    try:
+        return read_samples(run_dir / SAMPLES_FILENAME)
+    except LogReadError as exc:
+        raise ExportError(str(exc)) from None
 
 
 def export_mcap(run_dir: Path, out: Path | None = None, *, force: bool = False) -> Path:
@@ -516,22 +398,15 @@ def export_mcap(run_dir: Path, out: Path | None = None, *, force: bool = False) 
     """
     run_dir = Path(run_dir)
     out = run_dir / MCAP_FILENAME if out is None else Path(out)
-    if not run_dir.is_dir() or not is_run_dir(run_dir):
-        raise ExportError(
-            f"{run_dir}: not a vfc-hil run directory (no summary.json, recording.json or "
-            "samples.csv of ours)"
-        )
+    check_run_dir(run_dir)
     problem = check_out(out, force)
     if problem is not None:
         raise ExportError(problem)
-    try:
-        samples = read_samples(run_dir / SAMPLES_FILENAME)
-    except LogReadError as exc:
-        raise ExportError(str(exc)) from None
+    samples = read_run_samples(run_dir)
     tmp = out.with_name(out.name + TMP_SUFFIX)
     try:
         with tmp.open("wb") as f:
-            _write(f, run_dir, samples)
+            write_mcap(f, run_dir, samples, out.name)
         tmp.replace(out)
     except OSError as exc:
         with contextlib.suppress(OSError):

@@ -3,16 +3,16 @@
 A bridge: it subscribes to the arm's Zenoh keys (telemetry, status, events) and serves on a
 loopback port, with foxglove-sdk (an optional extra, `pip install 'vfc-hil[foxglove]'`, imported
 here only), the channels of the MCAP export (vfc_hil.rundir.mcap) with the same schemas and the
-same message bytes (/can/frames aside: a subscriber hears no CAN), and the status, which only
-a live service has:
+same message bytes (/can/frames and /vfc/summary aside: a subscriber hears no CAN, and a live
+run has not ended), and the status, which only a live service has:
 
     /joint_states  sensor_msgs/msg/JointState (ros2msg, CDR)    one per sample
-    /vfc/sample    vfc_hil.Sample (JSON Schema, JSON)           one per sample
+    /vfc/sample    vfc_hil_msgs/msg/Sample (ros2msg, CDR)       one per sample
     /diagnostics   diagnostic_msgs/msg/DiagnosticArray (CDR)    one per status: a status per
                    drive, OK while the service starts, runs or has completed, ERROR otherwise,
                    its message the state's name, its value the drive's word
     /vfc/status    vfc_hil.Status (JSON)                        each status, as the service sent it
-    /vfc/events    vfc_hil.Event (JSON)                         each event, as the service sent it
+    /vfc/events    vfc_hil_msgs/msg/Event (ros2msg, CDR)        each event the service sent
 
 Times. The file is run-relative (t = 0 at the Unix epoch) so that a run gives the same file; a
 live viewer wants the wall clock, which its own clock and the other sources it shows keep. Here
@@ -42,6 +42,7 @@ import zenoh
 
 from ..exitcodes import EXIT_OK, EXIT_USAGE
 from ..rundir import mcap as mx
+from ..rundir import rosmsgs as rm
 from ..telemetry.schema import (
     EVENT_SCHEMA,
     STATUS_SCHEMA,
@@ -59,6 +60,7 @@ DEFAULT_HOST = "127.0.0.1"  # the rules of the machine: servers on loopback unle
 INSTALL = "pip install 'vfc-hil[foxglove]'"
 STATUS_TOPIC = "/vfc/status"
 STATUS_SCHEMA_NAME = "vfc_hil.Status"
+JSONSCHEMA, JSON = "jsonschema", "json"  # /vfc/status's schema and message encodings
 EVENTS_TOPIC = mx.EVENTS_TOPIC  # the MCAP file's channel, schema and bytes
 STATUS_DRIVE_KEYS = ("word",)  # of a status's drives, beside node and state
 OK_STATES = frozenset({"starting", "running", mx.COMPLETED})  # a service whose drives are OK
@@ -151,7 +153,7 @@ class Translator:
 
     def __init__(self, clock: LiveClock | None = None) -> None:
         self.clock = clock if clock is not None else LiveClock()
-        self.ros = mx.RosMessages()
+        self.ros = rm.RosMessages()
 
     def batch(self, batch: Batch, wanted: Callable[[str], bool]) -> list[Message]:
         """A telemetry batch's samples, for the topics `wanted` (the clock sees every one)."""
@@ -162,7 +164,7 @@ class Translator:
             if joint:
                 out.append(Message(mx.JOINT_STATES_TOPIC, mx.joint_state(self.ros, ns, row), ns))
             if sample:
-                out.append(Message(mx.SAMPLE_TOPIC, mx.json_bytes(row), ns))
+                out.append(Message(mx.SAMPLE_TOPIC, self.ros.sample(row), ns))
         return out
 
     def status(self, data: bytes, wanted: Callable[[str], bool]) -> list[Message]:
@@ -184,34 +186,34 @@ class Translator:
         return out
 
     def event(self, data: bytes, wanted: Callable[[str], bool]) -> list[Message]:
-        """An event as it came; none for bytes that are not one."""
+        """An event, as the MCAP file has it; none for bytes that are not one."""
         try:
             event = decode_json(data, EVENT_SCHEMA)
         except SchemaError:
             return []
         if not wanted(EVENTS_TOPIC):
             return []
-        return [Message(EVENTS_TOPIC, bytes(data), self.clock.other(event.get("t")))]
+        return [Message(EVENTS_TOPIC, self.ros.event(event), self.clock.other(event.get("t")))]
 
 
-def _channels(foxglove: Any, context: Any, ros: mx.RosMessages) -> dict[str, Any]:
+def _channels(foxglove: Any, context: Any, ros: rm.RosMessages) -> dict[str, Any]:
     """The five channels on `context`, by topic: the MCAP file's schemas and encodings."""
     schema = foxglove.Schema
 
     def ros_channel(topic: str, typename: str) -> Any:
-        s = schema(name=typename, encoding=mx.ROS2MSG, data=ros.msgdef(typename))
-        return foxglove.Channel(topic, schema=s, message_encoding=mx.CDR, context=context)
+        s = schema(name=typename, encoding=rm.ROS2MSG, data=ros.msgdef(typename))
+        return foxglove.Channel(topic, schema=s, message_encoding=rm.CDR, context=context)
 
     def json_channel(topic: str, name: str, doc: dict[str, Any]) -> Any:
-        s = schema(name=name, encoding=mx.JSONSCHEMA, data=mx.json_bytes(doc))
-        return foxglove.Channel(topic, schema=s, message_encoding=mx.JSON, context=context)
+        s = schema(name=name, encoding=JSONSCHEMA, data=mx.json_bytes(doc))
+        return foxglove.Channel(topic, schema=s, message_encoding=JSON, context=context)
 
     return {
-        mx.JOINT_STATES_TOPIC: ros_channel(mx.JOINT_STATES_TOPIC, mx.JOINT_STATE_TYPE),
-        mx.SAMPLE_TOPIC: json_channel(mx.SAMPLE_TOPIC, mx.SAMPLE_SCHEMA, mx.sample_schema()),
-        mx.DIAGNOSTICS_TOPIC: ros_channel(mx.DIAGNOSTICS_TOPIC, mx.DIAGNOSTIC_ARRAY_TYPE),
+        mx.JOINT_STATES_TOPIC: ros_channel(mx.JOINT_STATES_TOPIC, rm.JOINT_STATE_TYPE),
+        mx.SAMPLE_TOPIC: ros_channel(mx.SAMPLE_TOPIC, rm.SAMPLE_TYPE),
+        mx.DIAGNOSTICS_TOPIC: ros_channel(mx.DIAGNOSTICS_TOPIC, rm.DIAGNOSTIC_ARRAY_TYPE),
         STATUS_TOPIC: json_channel(STATUS_TOPIC, STATUS_SCHEMA_NAME, status_schema()),
-        EVENTS_TOPIC: json_channel(EVENTS_TOPIC, mx.EVENT_SCHEMA_NAME, mx.event_schema()),
+        EVENTS_TOPIC: ros_channel(EVENTS_TOPIC, rm.EVENT_TYPE),
     }
 
 
