@@ -214,31 +214,44 @@ def parser() -> argparse.ArgumentParser:
     exp = sub.add_parser(
         "export",
         epilog="Exit codes: 0 written, 2 usage error (not a run directory, an OUT that exists "
-        "without --force or cannot be written: nothing written), 130 interrupted.",
-        help="write a run directory as one MCAP file (Foxglove, Lichtblick, rosbag2)",
-        description="Write a run directory of `run`, `simulate` or `record` as one MCAP file. "
-        "Channels (schema, encoding): /joint_states (sensor_msgs/msg/JointState, ros2msg CDR), "
-        "/vfc/sample (vfc_hil.Sample: every samples.csv column; JSON Schema, JSON), /vfc/events "
-        "(vfc_hil.Event: events.jsonl, or a recording's events; JSON Schema, JSON), /can/frames "
-        "(vfc_hil.CanFrame: every frame of the run's --can-log, decoded in its drive protocol; "
-        "JSON Schema, JSON; only with a CAN log), /vfc/summary (vfc_hil.Summary: the outcome; "
-        "JSON Schema, JSON) and /diagnostics (the drives' final states, "
-        "diagnostic_msgs/msg/DiagnosticArray, ros2msg CDR). Attached: config.yaml, summary.json "
-        "or recording.json, events.jsonl, the CAN log. Times are the samples' SYNC times from "
-        "the run's start (t = 0 at the Unix epoch); a CAN frame's, its time on that clock, the "
-        "first cycle's start at cycle 0's.",
+        "without --force or cannot be written, a DIR that is not empty (without --force: a bag "
+        "written before) or cannot be written: nothing written), 130 interrupted.",
+        help="write a run directory as one MCAP file or a rosbag2 directory (Foxglove, "
+        "Lichtblick, PlotJuggler, ROS 2, rosbags)",
+        description="Write a run directory of `run`, `simulate` or `record` as one MCAP file, "
+        "or as a rosbag2 directory (metadata.yaml and that file) for `ros2 bag info|play DIR`, "
+        "both by ROS 2's convention (profile ros2; every channel a ROS 2 message, ros2msg "
+        "definitions, CDR; docs/ros2.md). Channels: /joint_states (sensor_msgs/msg/JointState), "
+        "/vfc/sample (vfc_hil_msgs/msg/Sample: every samples.csv column), /vfc/events "
+        "(vfc_hil_msgs/msg/Event: events.jsonl, or a recording's events), /can/frames "
+        "(vfc_hil_msgs/msg/CanFrame: every frame of the run's --can-log, decoded in its drive "
+        "protocol; only with a CAN log), /vfc/summary (vfc_hil_msgs/msg/Summary: the outcome) "
+        "and /diagnostics (the drives' final states, diagnostic_msgs/msg/DiagnosticArray). "
+        "Attached: config.yaml, summary.json or recording.json, events.jsonl, the CAN log. Times "
+        "are the samples' SYNC times from the run's start (t = 0 at the Unix epoch); a CAN "
+        "frame's, its time on that clock, the first cycle's start at cycle 0's.",
     )
     exp.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the run directory")
-    exp.add_argument(
+    what = exp.add_mutually_exclusive_group(required=True)
+    what.add_argument(
         "--mcap",
         type=Path,
         nargs="?",
         const=MCAP_DEFAULT,
-        required=True,
         metavar="OUT",
         help="the MCAP file to write (default RUN_DIR/run.mcap)",
     )
-    exp.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    what.add_argument(
+        "--rosbag2",
+        type=Path,
+        metavar="DIR",
+        help="the rosbag2 directory to write, new or empty: DIR/metadata.yaml and "
+        "DIR/<DIR's name>_0.mcap",
+    )
+    exp.add_argument(
+        "--force", action="store_true",
+        help="overwrite OUT, or replace the bag DIR, if it exists",
+    )  # fmt: skip
     _add_configs_parser(sub)
     _add_sweep_parser(sub)
     _know_their_parsers(sub)

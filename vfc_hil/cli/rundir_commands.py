@@ -1,5 +1,5 @@
 """`vfc-hil report` and `vfc-hil export`: a finished run directory's figures, or its MCAP
-file."""
+file or rosbag2 directory."""
 
 from __future__ import annotations
 
@@ -39,10 +39,15 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """`export --mcap [OUT]`: the run directory as one MCAP file, its path printed."""
+    """`export --mcap [OUT]` or `export --rosbag2 DIR`: the run directory as one MCAP file or
+    as a rosbag2 directory, its path printed."""
     from ..rundir.mcap import export_mcap
+    from ..rundir.rosbag2dir import export_rosbag2
 
-    out = None if args.mcap is MCAP_DEFAULT else args.mcap
-    path = export_mcap(args.run_dir, out, force=args.force)
+    if args.rosbag2 is not None:
+        path = export_rosbag2(args.run_dir, args.rosbag2, force=args.force)
+    else:
+        out = None if args.mcap is MCAP_DEFAULT else args.mcap
+        path = export_mcap(args.run_dir, out, force=args.force)
     print(path)
     return EXIT_OK
