@@ -50,6 +50,13 @@ VIEW_STATIC = [
 ]  # fmt: skip
 
 
+# The export reads its message definitions from the package (and a ROS 2 workspace builds it).
+ROS_PACKAGE = [
+    str(p.relative_to(REPO)) for p in sorted((REPO / "vfc_hil/rundir/vfc_hil_msgs").rglob("*"))
+    if p.is_file()
+]  # fmt: skip
+
+
 def _check(argv: list[str], cwd: Path, env: dict[str, str] | None = None) -> str:
     """Run one step; its stdout, or a failure that shows what it printed."""
     done = subprocess.run(
@@ -81,7 +88,7 @@ def test_the_wheel_works_outside_the_checkout(tmp_path: Path) -> None:
     (wheel,) = wheels.glob(f"vfc_hil-{__version__}-*.whl")
     with zipfile.ZipFile(wheel) as zf:
         shipped = set(zf.namelist())
-        for name in VIEW_STATIC:
+        for name in [*VIEW_STATIC, *ROS_PACKAGE]:
             assert name in shipped, f"{name} is not in the wheel"
             assert zf.read(name) == (REPO / name).read_bytes(), name
 
@@ -134,6 +141,10 @@ def test_the_wheel_works_outside_the_checkout(tmp_path: Path) -> None:
         assert (user / run_dir / "samples.csv").stat().st_size > 0
         assert (user / run_dir / "config.yaml").is_file()
 
+    bag = _check([str(bin_ / "vfc-hil"), "export", "sim", "--rosbag2", "bag"], user, env)
+    assert bag == "bag\n"
+    assert sorted(p.name for p in (user / "bag").iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+
     version = _check([str(bin_ / "firmware-sim"), "--version"], user, env)
     assert version.strip() == f"firmware-sim {__version__}"
-    assert sorted(p.name for p in user.iterdir()) == ["my-arm.yaml", "run", "sim"]
+    assert sorted(p.name for p in user.iterdir()) == ["bag", "my-arm.yaml", "run", "sim"]
