@@ -174,8 +174,8 @@ class RosWriter:
 
     def __init__(self, stream: Any, ros: RosMessages) -> None:
         self.ros = ros
-        self.w = Writer(stream)
-        self.w.start(profile=rosbag2.PROFILE)
+        self.writer = Writer(stream)  # the metadata and attachments go straight to it
+        self.writer.start(profile=rosbag2.PROFILE)
         self.schemas: dict[str, int] = {}
         self.topics: dict[int, tuple[str, str]] = {}  # channel -> (topic, type)
         self.counts: dict[int, int] = {}
@@ -185,27 +185,32 @@ class RosWriter:
     def channel(self, topic: str, typename: str) -> int:
         if typename not in self.schemas:
             definition = self.ros.msgdef(typename)
-            self.schemas[typename] = self.w.register_schema(typename, ROS2MSG, definition)
+            self.schemas[typename] = self.writer.register_schema(typename, ROS2MSG, definition)
         metadata = rosbag2.channel_metadata(self.ros.type_hash(typename))
-        channel = self.w.register_channel(topic, CDR, self.schemas[typename], metadata)
+        channel = self.writer.register_channel(topic, CDR, self.schemas[typename], metadata)
         self.topics[channel] = (topic, typename)
         self.counts[channel] = 0
         return channel
 
     def add(self, channel: int, ns: int, data: bytes, sequence: int = 0) -> None:
         """One message, its log and publish time `ns`."""
-        self.w.add_message(channel, log_time=ns, publish_time=ns, data=data, sequence=sequence)
+        self.writer.add_message(channel, log_time=ns, publish_time=ns, data=data, sequence=sequence)
         self.counts[channel] += 1
         self.first_ns = ns if self.first_ns is None else min(self.first_ns, ns)
         self.last_ns = ns if self.last_ns is None else max(self.last_ns, ns)
 
-    def info(self, file_name: str, custom: Mapping[str, str]) -> rosbag2.BagInfo:
-        """What the bag's metadata says of the messages added so far, in the file `file_name`."""
+    def finish(self, file_name: str, custom: Mapping[str, str]) -> rosbag2.BagInfo:
+        """The file ended with rosbag2's metadata record (the file named `file_name`, `custom`
+        its custom data); what that record says."""
         topics = tuple(
             rosbag2.Topic(topic, typename, self.ros.type_hash(typename), self.counts[channel])
             for channel, (topic, typename) in self.topics.items()
         )
-        return rosbag2.BagInfo(file_name, topics, self.first_ns, self.last_ns, custom)
+        info = rosbag2.BagInfo(file_name, topics, self.first_ns, self.last_ns, custom)
+        record = {rosbag2.RECORD_KEY: rosbag2.serialized_metadata(info)}
+        self.writer.add_metadata(rosbag2.RECORD_NAME, record)
+        self.writer.finish()  # type: ignore[no-untyped-call]  # mcap 1.6 leaves it unannotated
+        return info
 
 
 def write_mcap(
@@ -250,12 +255,12 @@ def write_mcap(
         metadata.update({k: str(content[k]) for k in ("command", "mode", "controller")
                          if k in content})  # fmt: skip
     metadata["events_source"] = "none" if events_source is None else EVENTS_SOURCES[events_source]
-    w.w.add_metadata(METADATA_NAME, metadata)
+    w.writer.add_metadata(METADATA_NAME, metadata)
     for name, kind in ATTACHMENTS.items():
         path = run_dir / name
         if path.is_file():
             created = path.stat().st_mtime_ns
-            w.w.add_attachment(
+            w.writer.add_attachment(
                 create_time=created,
                 log_time=end_ns,
                 name=name,
@@ -263,17 +268,14 @@ def write_mcap(
                 data=path.read_bytes(),
             )
     if can_path is not None:
-        w.w.add_attachment(
+        w.writer.add_attachment(
             create_time=can_path.stat().st_mtime_ns,
             log_time=end_ns,
             name=can_path.name,
             media_type=media_type(can_path),
             data=can_path.read_bytes(),
         )
-    info = w.info(file_name, {f"{METADATA_NAME}.{k}": v for k, v in metadata.items()})
-    w.w.add_metadata(rosbag2.RECORD_NAME, {rosbag2.RECORD_KEY: rosbag2.serialized_metadata(info)})
-    w.w.finish()  # type: ignore[no-untyped-call]  # mcap 1.6 leaves it unannotated
-    return info
+    return w.finish(file_name, {f"{METADATA_NAME}.{k}": v for k, v in metadata.items()})
 
 
 def _frame_context(run_dir: Path, content: Mapping[str, Any]) -> tuple[str | None, FrameContext]:
