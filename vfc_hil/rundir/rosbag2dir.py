@@ -28,11 +28,10 @@ NAME_ATTEMPTS = 16  # random names tried for a temporary directory before giving
 NAME_BYTES = 4  # of randomness in such a name: 8 hex digits
 
 
-def is_bag_dir(path: Path) -> bool:
-    """Whether `path` holds a rosbag2 bag of MCAP files and nothing else, as we write them."""
-    entries = list(path.iterdir())
-    names = {e.name for e in entries}
-    return METADATA_FILENAME in names and all(
+def is_bag(entries: list[Path]) -> bool:
+    """Whether a directory's `entries` are a rosbag2 bag of MCAP files and nothing else, as we
+    write them."""
+    return any(e.name == METADATA_FILENAME for e in entries) and all(
         e.is_file() and (e.name == METADATA_FILENAME or e.suffix == BAG_SUFFIX) for e in entries
     )
 
@@ -41,10 +40,14 @@ def check_bag_out(out: Path, force: bool) -> str | None:
     """Why the bag directory `out` cannot be written, or None; creates nothing."""
     if out.exists() and not out.is_dir():
         return f"{out} exists and is not a directory: give a new directory for the bag"
-    if out.is_dir() and any(out.iterdir()):
-        if not is_bag_dir(out):  # before --force's advice: it would not help
+    if out.is_dir():
+        try:
+            entries = list(out.iterdir())
+        except OSError as exc:
+            return f"cannot write {out}: {exc.strerror or exc}"
+        if entries and not is_bag(entries):  # before --force's advice: it would not help
             return f"{out} is not empty and not a rosbag2 directory: give a new or empty one"
-        if not force:
+        if entries and not force:
             return f"{out} exists: --force replaces it"
     return parent_problem(out)
 
