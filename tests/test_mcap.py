@@ -486,8 +486,14 @@ def test_a_new_run_in_the_directory_removes_the_old_file(
     assert not (run_copy / "run.mcap").exists()
 
 
-def _listing(root: Path) -> dict[str, bytes]:
+def listing(root: Path) -> dict[str, bytes]:
+    """Every file under `root` with its bytes."""
     return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+def entries(root: Path) -> list[str]:
+    """Every name under `root`, hidden ones and empty directories too."""
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
 
 
 @pytest.mark.parametrize(
@@ -505,6 +511,18 @@ def _listing(root: Path) -> dict[str, bytes]:
          "vfc-hil: error: {run} is a directory: give the file to write, e.g. {run}/run.mcap"),
         (["{run}", "--mcap", "{run}", "--force"],
          "vfc-hil: error: {run} is a directory: give the file to write, e.g. {run}/run.mcap"),
+        (["{tmp}", "--rosbag2", "{tmp}/bag"], "vfc-hil: error: {tmp}: not a vfc-hil run "
+         "directory (no summary.json, recording.json or samples.csv of ours)"),
+        (["{run}", "--rosbag2", "{run}/samples.csv"], "vfc-hil: error: {run}/samples.csv exists "
+         "and is not a directory: give a new directory for the bag"),
+        (["{run}", "--rosbag2", "{run}/samples.csv", "--force"], "vfc-hil: error: "
+         "{run}/samples.csv exists and is not a directory: give a new directory for the bag"),
+        (["{run}", "--rosbag2", "{run}"], "vfc-hil: error: {run} is not empty and not a "
+         "rosbag2 directory: give a new or empty one"),
+        (["{run}", "--rosbag2", "{run}", "--force"], "vfc-hil: error: {run} is not empty and "
+         "not a rosbag2 directory: give a new or empty one"),
+        (["{run}", "--rosbag2", "{tmp}/no/bag"],
+         "vfc-hil: error: cannot write {tmp}/no/bag: no directory {tmp}/no"),
     ],
 )  # fmt: skip
 def test_refused_in_one_line_and_nothing_written(
@@ -514,13 +532,14 @@ def test_refused_in_one_line_and_nothing_written(
     args: list[str],
     line: str,
 ) -> None:
+    """--mcap OUT and --rosbag2 DIR alike."""
     (tmp_path / "stray.txt").write_text("not a run")
-    before = _listing(tmp_path)
+    before = listing(tmp_path), entries(tmp_path)
     fill = {"tmp": str(tmp_path), "run": str(run_copy)}
     assert main(["export", *(a.format(**fill) for a in args)]) == 2
     err = capsys.readouterr().err
     assert err == line.format(**fill) + "\n"
-    assert _listing(tmp_path) == before
+    assert (listing(tmp_path), entries(tmp_path)) == before
 
 
 def test_an_existing_file_refused_without_force(
@@ -543,11 +562,11 @@ def test_a_failed_write_leaves_nothing(
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(mx, "write_mcap", full)
-    before = _listing(run_copy)
+    before = listing(run_copy)
     assert main(["export", str(run_copy), "--mcap"]) == 2
     err = capsys.readouterr().err
     assert err == f"vfc-hil: error: cannot write {run_copy}/run.mcap: No space left on device\n"
-    assert _listing(run_copy) == before
+    assert listing(run_copy) == before
 
 
 # --- record --format mcap -------------------------------------------------------------------

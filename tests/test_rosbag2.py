@@ -21,7 +21,15 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from tests.test_mcap import QOS_TEXT, QUICK, metadata_of, record_mcap
+from tests.test_mcap import (
+    QOS_TEXT,
+    QUICK,
+    entries,
+    listing,
+    metadata_of,
+    record_mcap,
+    sim_run,  # noqa: F401  # the fixture: a simulated run, shared
+)
 from vfc_hil import __version__
 from vfc_hil.cli.main import main
 from vfc_hil.rundir import mcap as mx
@@ -63,16 +71,8 @@ TOPICS = {
 }
 
 
-@pytest.fixture(scope="module")
-def sim_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A short `vfc-hil simulate` run directory, shared by the tests that only read it."""
-    run = tmp_path_factory.mktemp("rosbag2") / "run"
-    assert main(["simulate", "--out", str(run), *QUICK]) == 0
-    return run
-
-
 @pytest.fixture
-def run_copy(sim_run: Path, tmp_path: Path) -> Path:
+def run_copy(sim_run: Path, tmp_path: Path) -> Path:  # noqa: F811
     return Path(shutil.copytree(sim_run, tmp_path / "run"))
 
 
@@ -304,60 +304,20 @@ def test_the_message_package_builds_what_the_exporter_writes() -> None:
     assert fields == list(COLUMNS)
 
 
-# --- where the bag goes --------------------------------------------------------------------
-def _listing(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
-
-
-def _entries(root: Path) -> list[str]:
-    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
-
-
-@pytest.mark.parametrize(
-    ("args", "line"),
-    [
-        (["{tmp}", "--rosbag2", "{tmp}/bag"], "vfc-hil: error: {tmp}: not a vfc-hil run "
-         "directory (no summary.json, recording.json or samples.csv of ours)"),
-        (["{run}", "--rosbag2", "{run}/samples.csv"], "vfc-hil: error: {run}/samples.csv exists "
-         "and is not a directory: give a new directory for the bag"),
-        (["{run}", "--rosbag2", "{run}/samples.csv", "--force"], "vfc-hil: error: "
-         "{run}/samples.csv exists and is not a directory: give a new directory for the bag"),
-        (["{run}", "--rosbag2", "{run}"], "vfc-hil: error: {run} is not empty and not a "
-         "rosbag2 directory: give a new or empty one"),
-        (["{run}", "--rosbag2", "{run}", "--force"], "vfc-hil: error: {run} is not empty and "
-         "not a rosbag2 directory: give a new or empty one"),
-        (["{run}", "--rosbag2", "{tmp}/no/bag"],
-         "vfc-hil: error: cannot write {tmp}/no/bag: no directory {tmp}/no"),
-    ],
-)  # fmt: skip
-def test_refused_in_one_line_and_nothing_written(
-    run_copy: Path,
-    tmp_path: Path,
-    capsys: pytest.CaptureFixture[str],
-    args: list[str],
-    line: str,
-) -> None:
-    (tmp_path / "stray.txt").write_text("not a run")
-    before = _listing(tmp_path), _entries(tmp_path)
-    fill = {"tmp": str(tmp_path), "run": str(run_copy)}
-    assert main(["export", *(a.format(**fill) for a in args)]) == 2
-    assert capsys.readouterr().err == line.format(**fill) + "\n"
-    assert (_listing(tmp_path), _entries(tmp_path)) == before
-
-
+# --- where the bag goes (the refusals: tests/test_mcap.py) -------------------------------------
 def test_an_existing_bag_refused_without_force_and_replaced_with_it(
     run_copy: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bag = export_bag(run_copy, tmp_path / "bag", capsys)
-    before = _listing(bag)
+    before = listing(bag)
     assert main(["export", str(run_copy), "--rosbag2", str(bag)]) == 2
     assert capsys.readouterr().err == f"vfc-hil: error: {bag} exists: --force replaces it\n"
-    assert _listing(bag) == before
+    assert listing(bag) == before
     # --force: the bag of a changed run in its place, and nothing else beside it.
     path = run_copy / "summary.json"
     path.write_text(json.dumps({**json.loads(path.read_text()), "outcome": "stopped"}))
     export_bag(run_copy, bag, capsys, "--force")
-    beside_run = [e for e in _entries(tmp_path) if e != "run" and not e.startswith("run/")]
+    beside_run = [e for e in entries(tmp_path) if e != "run" and not e.startswith("run/")]
     assert beside_run == ["bag", "bag/bag_0.mcap", "bag/metadata.yaml"]
     ((_, summary),) = read_with_anyreader(bag)["/vfc/summary"]
     assert summary.outcome == "stopped"
@@ -386,7 +346,7 @@ def test_a_failed_write_leaves_nothing(
     bag = tmp_path / "bag"
     if replacing:
         export_bag(run_copy, bag, capsys)
-    before = _listing(tmp_path), _entries(tmp_path)
+    before = listing(tmp_path), entries(tmp_path)
 
     def full(stream: Any, *args: Any) -> None:
         stream.write(b"partial")
@@ -398,7 +358,7 @@ def test_a_failed_write_leaves_nothing(
     assert (
         capsys.readouterr().err == f"vfc-hil: error: cannot write {bag}: No space left on device\n"
     )
-    assert (_listing(tmp_path), _entries(tmp_path)) == before
+    assert (listing(tmp_path), entries(tmp_path)) == before
 
 
 def test_an_interrupted_write_leaves_nothing(
@@ -407,7 +367,7 @@ def test_an_interrupted_write_leaves_nothing(
     capsys: pytest.CaptureFixture[str],
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    before = _entries(tmp_path)
+    before = entries(tmp_path)
 
     def interrupted(stream: Any, *args: Any) -> None:
         stream.write(b"partial")
@@ -416,4 +376,4 @@ def test_an_interrupted_write_leaves_nothing(
     monkeypatch.setattr(mx, "write_mcap", interrupted)
     assert main(["export", str(run_copy), "--rosbag2", str(tmp_path / "bag")]) == 130
     assert capsys.readouterr().err == "vfc-hil: interrupted\n"
-    assert _entries(tmp_path) == before
+    assert entries(tmp_path) == before
