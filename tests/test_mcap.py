@@ -298,9 +298,9 @@ def test_a_run_without_events_jsonl_gets_its_start_and_end_from_the_summary(
 
 def test_a_run_with_a_tolerated_miss_has_its_events_at_their_cycles(tmp_path: Path) -> None:
     """A lockstep run whose drive 2 stops answering at 0.25 s: starting (no time, no cycle: at
-    the end), running (0), the tolerated miss (cycle 100, which has no sample: a period after
-    cycle 99's) and the stop (its t, after the last sample: the cycles of a miss have none; at
-    loop.max_gap_s, 30 ms, without a sample)."""
+    the next event's, running's 0), running (0), the tolerated miss (cycle 100, which has no
+    sample: a period after cycle 99's) and the stop (its t, after the last sample: the cycles
+    of a miss have none; at loop.max_gap_s, 30 ms, without a sample)."""
     run = tmp_path / "run"
     argv = ["run", "--lockstep", "--no-telemetry", "--out", str(run), *QUICK,
             "--set", "loop.max_missed_cycles=40", "--inject", "dropped-tpdo:2@0.25"]  # fmt: skip
@@ -315,7 +315,8 @@ def test_a_run_with_a_tolerated_miss_has_its_events_at_their_cycles(tmp_path: Pa
     last = round(samples["t"][-1] * 1e9)
     assert last == 247_500_000
     times = assert_events_match(read_mcap(run / "run.mcap"), events)
-    assert times == [last, 0, 250_000_000, 280_000_000]
+    assert last == 247_500_000  # the end, where the starting event stood once
+    assert times == [0, 0, 250_000_000, 280_000_000]
 
 
 def test_a_lockstep_run_exports_its_drives(tmp_path: Path) -> None:

@@ -14,10 +14,10 @@ run-relative, like samples.csv, so that the file is the same for the same run. T
 the end (outcome, diagnostics) carry the last sample's time. An event (/vfc/events) is at its
 own t; one without a t but with a cycle (a miss the loop tolerated, whose cycle has no sample)
 at its cycle's sample, or the last sample before it plus the cycles between at the run's period
-(summary.json's period_s); any other (start-up, a remote stop's request, an event of a
-recording whose cycle it has no sample of) at the last sample's time, the run's end: shown too
-late rather than before it happened. Its sequence number is its place among the run's events,
-which keeps their order.
+(summary.json's period_s); any other (start-up, a remote stop's request, an event of a recording
+whose cycle it has no sample of) at the next event's time that has one (start-up's at the first
+cycle's), else the last sample's: shown late rather than before it happened. Its sequence number
+is its place among the run's events, which keeps their order.
 
 /can/frames: every frame of the CAN log that summary.json's `can_log` names (`run --can-log`),
 with what it means in the run's protocol (vfc_hil.drives.framedesc), the log attached as it is. Its
@@ -33,7 +33,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -128,24 +128,41 @@ def event_ns(
     cycles: npt.NDArray[np.float64],
     t: npt.NDArray[np.float64],
     period_s: float | None,
-) -> int:
-    """An event's time in the file (see the module's docstring); `cycles` and `t` samples.csv's
-    columns, ascending."""
+) -> int | None:
+    """An event's own time in the file (see the module's docstring), None for one without any;
+    `cycles` and `t` samples.csv's columns, ascending."""
     own = ev.get("t")
     if own is not None:
         return max(0, time_ns(own))
-    end = time_ns(float(t[-1])) if t.size else 0
     cycle = ev.get("cycle")
     if not isinstance(cycle, int):
-        return end
+        return None
     i = int(np.searchsorted(cycles, cycle, side="right")) - 1
     if i < 0:
-        return end
+        return None
     if cycles[i] == cycle:
         return time_ns(float(t[i]))
     if period_s is None:
-        return end
+        return None
     return time_ns(float(t[i]) + (cycle - int(cycles[i])) * period_s)
+
+
+def event_times(
+    events: Sequence[Mapping[str, Any]],
+    cycles: npt.NDArray[np.float64],
+    t: npt.NDArray[np.float64],
+    period_s: float | None,
+) -> list[int]:
+    """Each event's time in the file: its own, else the next event's that has one (start-up's
+    before the first cycle, a remote stop's request at the stop it asked for: late, never
+    before it happened), else the last sample's."""
+    later = time_ns(float(t[-1])) if t.size else 0
+    times: list[int] = []
+    for ev in reversed(events):
+        own = event_ns(ev, cycles, t, period_s)
+        later = later if own is None else own
+        times.append(later)
+    return times[::-1]
 
 
 def json_bytes(obj: Any) -> bytes:
@@ -235,8 +252,9 @@ def write_mcap(
         ev_ch = w.channel(EVENTS_TOPIC, EVENT_TYPE)
         period = None if doc is None else doc[1].get("period_s")
         period = float(period) if isinstance(period, (int, float)) and period > 0 else None
-        for i, ev in enumerate(events):
-            w.add(ev_ch, event_ns(ev, samples["cycle"], samples["t"], period), ros.event(ev), i)
+        times = event_times(events, samples["cycle"], samples["t"], period)
+        for i, (ev, ns) in enumerate(zip(events, times, strict=True)):
+            w.add(ev_ch, ns, ros.event(ev), i)
     if doc is not None:
         source, content = doc
         outcome = str(content.get("outcome"))

@@ -12,7 +12,7 @@ import can
 from ... import registry
 from ...config import Config
 from ..framedesc import FrameContext, starts_after_arming
-from ..session import POLL_S, DriveInfo
+from ..session import DriveInfo
 from ..wire import Wire
 from .actuator import ControllerCounts
 from .checks import check_mit
@@ -57,8 +57,10 @@ class Mit:
         return {}
 
     def longest_call_s(self, cfg: Config) -> float:
-        """A wait's receive: it looks for a signal at each poll."""
-        return POLL_S
+        """Its longest wait, state_timeout_s: each wait looks for a signal at every poll, so
+        this much is room for a host short of CPU that leaves start-up unscheduled a while,
+        which is no blocked call."""
+        return settings_of(cfg).state_timeout_s
 
     def stop_seen_after_s(self, cfg: Config) -> float:
         return 0.0  # the reply to the stop's command

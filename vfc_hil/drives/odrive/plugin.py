@@ -12,7 +12,7 @@ import can
 from ... import registry
 from ...config import Config
 from ..framedesc import FrameContext, starts_after_arming
-from ..session import POLL_S, DriveInfo
+from ..session import DriveInfo
 from ..wire import Wire
 from .axis import controller_counts
 from .checks import check_odrive
@@ -52,8 +52,10 @@ class Odrive:
         return {}
 
     def longest_call_s(self, cfg: Config) -> float:
-        """A wait's receive: it looks for a signal at each poll."""
-        return POLL_S
+        """Its longest wait, state_timeout_s: each wait looks for a signal at every poll, so
+        this much is room for a host short of CPU that leaves start-up unscheduled a while,
+        which is no blocked call."""
+        return settings_of(cfg).state_timeout_s
 
     def stop_seen_after_s(self, cfg: Config) -> float:
         """An axis shows its new state only in its next heartbeat (firmware 0.6)."""
