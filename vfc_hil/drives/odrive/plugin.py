@@ -17,6 +17,7 @@ from ..wire import Wire
 from .axis import controller_counts
 from .checks import check_odrive
 from .cyclic import OdriveCyclic, quantise
+from .dbc import odrive_dbc
 from .describe import describe as describe_frame
 from .session import OdriveSession
 from .settings import OdriveConfig, settings_of
@@ -88,6 +89,10 @@ class Odrive:
 
         return starts_after_arming(described, ctx.node_ids, starts_cycle=starts, arms=arms,
                                    need_armed=True)  # fmt: skip
+
+    def dbc(self, cfg: Config) -> str:
+        o = settings_of(cfg)
+        return odrive_dbc(cfg.drives.node_ids, o.heartbeat_period_ms, o.gear_ratio, o.direction)
 
 
 PLUGIN: Final[registry.Plugin] = Odrive()  # typed: mypy holds it to the registry's interface
