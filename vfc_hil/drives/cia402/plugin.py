@@ -17,6 +17,7 @@ from ..wire import Wire
 from . import codec as p
 from .checks import check_cia402
 from .cyclic import ECHO, Cia402Cyclic, quantise
+from .dbc import cia402_dbc
 from .describe import Cia402Frames
 from .describe import describe as describe_frame
 from .master import DriveMaster
@@ -111,6 +112,16 @@ class Cia402:
         return starts_after_arming(
             described, ctx.node_ids, starts_cycle=lambda d: d["kind"] == "SYNC", arms=_enables,
             need_armed=False,
+        )  # fmt: skip
+
+    def dbc(self, cfg: Config) -> str:
+        """The PDOs as start-up maps them, the torques in N m of the configured rated torques."""
+        c = settings_of(cfg)
+        return cia402_dbc(
+            cfg.drives.node_ids, c.pdo.layout,
+            dict(zip(cfg.drives.node_ids, c.rated_torque_nm, strict=True)),
+            sync_counter=c.feedback == ECHO, drive_heartbeat_ms=c.heartbeat_period_ms,
+            master_node_id=c.master.node_id, master_heartbeat_ms=c.master.heartbeat_period_ms,
         )  # fmt: skip
 
 
