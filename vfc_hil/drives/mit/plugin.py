@@ -17,6 +17,7 @@ from ..wire import Wire
 from .actuator import ControllerCounts
 from .checks import check_mit
 from .cyclic import MitCyclic, counts_per_rev, quantise
+from .dbc import mit_dbc
 from .describe import MitFrames
 from .describe import describe as describe_frame
 from .session import MitSession
@@ -93,6 +94,11 @@ class Mit:
 
         return starts_after_arming(described, ctx.node_ids, starts_cycle=starts, arms=arms,
                                    need_armed=True)  # fmt: skip
+
+    def dbc(self, cfg: Config) -> str:
+        m = settings_of(cfg)
+        ranges = dict(zip(cfg.drives.node_ids, m.joint_ranges(), strict=True))
+        return mit_dbc(ranges, m.gear_ratio, m.direction)
 
 
 PLUGIN: Final[registry.Plugin] = Mit()  # typed: mypy holds it to the registry's interface
