@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import can
+import cantools
 import pytest
 import yaml
 
@@ -34,6 +35,7 @@ from vfc_hil.cli.main import main
 from vfc_hil.config import Clock, Config, ConfigError, load_config
 from vfc_hil.config.constraints import checks, positive
 from vfc_hil.drives import simulators
+from vfc_hil.drives.dbc import MASTER, dbc_text, message, signal
 from vfc_hil.drives.framedesc import FrameContext, describe_frame, result, unknown_frame
 from vfc_hil.drives.session import DriveInfo
 from vfc_hil.drives.wire import Plant, Wire
@@ -156,6 +158,23 @@ class ToyPlugin:
     def cycle_starts(self, ctx: FrameContext, described: Sequence[dict[str, Any]]) -> list[int]:
         return [i for i, d in enumerate(described) if d["kind"] == "request"]
 
+    def dbc(self, cfg: Config) -> str:
+        """Its frames as a DBC, built with vfc-hil's helpers as a third party's may be."""
+        f32, u8 = 32, 8
+        messages = [message(REQUEST_ID, "Request", 0, [], senders=[MASTER])]
+        for j, node in enumerate(NODES):
+            messages += [
+                message(FEEDBACK_BASE + j, f"Feedback_Toy{node}", _FEEDBACK.size, [
+                    signal("Position", 0, f32, is_float=True, unit="rad"),
+                    signal("State", f32, u8),
+                ], senders=[f"Toy{node}"]),
+                message(COMMAND_BASE + j, f"Command_Toy{node}", _COMMAND.size, [
+                    signal("Torque", 0, f32, is_float=True, unit="N m"),
+                    signal("Mode", f32, u8),
+                ], senders=[MASTER]),
+            ]  # fmt: skip
+        return dbc_text(NAME, messages, [MASTER, *(f"Toy{n}" for n in NODES)])
+
 
 def _revolutions(plant: Plant) -> tuple[float, float]:
     return plant.state[0] / (2 * math.pi), plant.state[1] / (2 * math.pi)
@@ -267,6 +286,16 @@ def test_a_protocol_registered_from_the_tests_runs_the_arm_in_lockstep(
     starts = cycle_starts(NAME, FrameContext(node_ids=NODES), described)
     assert len(starts) >= summary["cycles"]
     assert {d["kind"] for d in described} >= {"request", "command"}
+    # Its DBC beside the log, from its plugin: each command decodes to the torque described.
+    assert summary["can_dbc"] == str((tmp_path / "can.dbc").resolve())
+    db = cantools.database.load_file(tmp_path / "can.dbc")
+    assert isinstance(db, cantools.database.can.Database)
+    commands = [(m, d) for m, d in zip(frames, described, strict=True) if d["kind"] == "command"]
+    assert commands
+    for msg, d in commands:
+        got = db.decode_message(msg.arbitration_id, bytes(msg.data))
+        assert isinstance(got, dict)
+        assert (got["Torque"], got["Mode"]) == (d["values"]["torque_nm"], d["values"]["mode"])
 
 
 def test_a_third_party_protocols_keys_are_checked_as_the_services_are(toy: Toy) -> None:

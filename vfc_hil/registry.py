@@ -103,6 +103,11 @@ class Plugin(Protocol):
         """Which of a CAN log's described frames start the run's cycles."""
         ...
 
+    def dbc(self, cfg: Any) -> str:
+        """The CAN database (DBC file's text) of its frames on this configuration's bus, with
+        which the field's tools (SavvyCAN, PlotJuggler, cantools) decode a run's CAN log."""
+        ...
+
 
 class UnknownProtocol(LookupError):
     """No plugin of that name is installed or registered."""

@@ -38,6 +38,7 @@ VIEW_EXIT_CODES_HELP = (
 
 
 MCAP_DEFAULT = Path()  # `export --mcap` without OUT: RUN_DIR/run.mcap
+DBC_DEFAULT = Path()  # `export --dbc` without OUT: beside the run's CAN log (told by identity)
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
@@ -215,7 +216,8 @@ def parser() -> argparse.ArgumentParser:
         "export",
         epilog="Exit codes: 0 written, 2 usage error (not a run directory, an OUT that exists "
         "without --force or cannot be written: nothing written), 130 interrupted.",
-        help="write a run directory as one MCAP file (Foxglove, Lichtblick, rosbag2)",
+        help="write a run directory as one MCAP file (Foxglove, Lichtblick, rosbag2), or its "
+        "CAN log's DBC",
         description="Write a run directory of `run`, `simulate` or `record` as one MCAP file. "
         "Channels (schema, encoding): /joint_states (sensor_msgs/msg/JointState, ros2msg CDR), "
         "/vfc/sample (vfc_hil.Sample: every samples.csv column; JSON Schema, JSON), /vfc/events "
@@ -226,17 +228,28 @@ def parser() -> argparse.ArgumentParser:
         "diagnostic_msgs/msg/DiagnosticArray, ros2msg CDR). Attached: config.yaml, summary.json "
         "or recording.json, events.jsonl, the CAN log. Times are the samples' SYNC times from "
         "the run's start (t = 0 at the Unix epoch); a CAN frame's, its time on that clock, the "
-        "first cycle's start at cycle 0's.",
+        "first cycle's start at cycle 0's. With --dbc instead: the CAN database (DBC) of the "
+        "run's drive protocol on its configuration's bus (node ids, PDO mapping, ranges), which "
+        "decodes its CAN log in SavvyCAN, PlotJuggler or cantools (docs/can-logs.md).",
     )
     exp.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the run directory")
-    exp.add_argument(
+    what = exp.add_mutually_exclusive_group(required=True)
+    what.add_argument(
         "--mcap",
         type=Path,
         nargs="?",
         const=MCAP_DEFAULT,
-        required=True,
         metavar="OUT",
         help="the MCAP file to write (default RUN_DIR/run.mcap)",
+    )
+    what.add_argument(
+        "--dbc",
+        type=Path,
+        nargs="?",
+        const=DBC_DEFAULT,
+        metavar="OUT",
+        help="the DBC file to write, from the run's config.yaml (default: beside the run's CAN "
+        "log, its name with .dbc, as `run --can-log` writes it; without one RUN_DIR/can.dbc)",
     )
     exp.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
     _add_configs_parser(sub)

@@ -53,6 +53,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """`vfc-hil run`: checked before the bus opens; a run that cannot start leaves nothing."""
+    from ..rundir.layout import dbc_beside
     from ..rundir.samples import FILENAME as SAMPLES_FILE
     from ..rundir.samples import SampleLog
     from ..runs.ending import estimates_target, finish, log_kept, new_run_dir, run_truth
@@ -133,6 +134,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             "remote_stop_reaction_s": outcome.stop_reaction_s,
             # `vfc-hil export --mcap` reads it for /can/frames.
             "can_log": None if args.can_log is None else _relative_to(args.can_log, run_dir),
+            # The DBC written beside it (vfc_hil.rundir.dbc), which decodes it.
+            "can_dbc": (
+                None if args.can_log is None else _relative_to(dbc_beside(args.can_log), run_dir)
+            ),
         },
         events=outcome.events,
         truth=run_truth(cfg, outcome.truth),

@@ -8,7 +8,7 @@ import argparse
 from ..errors import UsageError
 from ..exitcodes import EXIT_OK
 from ..rundir.atomic import DiskFault
-from .parser import MCAP_DEFAULT
+from .parser import DBC_DEFAULT, MCAP_DEFAULT
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -39,10 +39,17 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """`export --mcap [OUT]`: the run directory as one MCAP file, its path printed."""
-    from ..rundir.mcap import export_mcap
+    """`export --mcap [OUT]`: the run directory as one MCAP file; `export --dbc [OUT]`: its CAN
+    log's DBC. The path written printed."""
+    if args.dbc is not None:
+        from ..rundir.dbc import export_dbc
 
-    out = None if args.mcap is MCAP_DEFAULT else args.mcap
-    path = export_mcap(args.run_dir, out, force=args.force)
+        path = export_dbc(args.run_dir, None if args.dbc is DBC_DEFAULT else args.dbc,
+                          force=args.force)  # fmt: skip
+    else:
+        from ..rundir.mcap import export_mcap
+
+        path = export_mcap(args.run_dir, None if args.mcap is MCAP_DEFAULT else args.mcap,
+                           force=args.force)  # fmt: skip
     print(path)
     return EXIT_OK

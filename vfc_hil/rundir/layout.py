@@ -23,6 +23,8 @@ SUMMARY_FILENAME = "summary.json"
 RECORDING_FILENAME = "recording.json"
 EVENTS_FILENAME = "events.jsonl"  # a run's events, vfc-hil/event/1 a line (vfc_hil.rundir.events)
 MCAP_FILENAME = "run.mcap"  # `vfc-hil export --mcap` and `record --format mcap` (mcapexport)
+# A CAN log's database (vfc_hil.rundir.dbc): beside the log, its name with this suffix instead.
+DBC_SUFFIX = ".dbc"
 ESTIMATES_FILENAME = (
     "estimates.csv"  # a friction compensation's estimates (vfc_hil.rundir.estimates)
 )
@@ -140,18 +142,23 @@ def is_run_dir(path: Path) -> bool:
     return False
 
 
-def _own_can_log(out: Path) -> Path | None:
-    """The CAN log an earlier run in `out` wrote inside it (`run --can-log`), if it is there:
-    one outside the run directory is the user's to keep."""
+def dbc_beside(can_log: Path) -> Path:
+    """Where a run writes its CAN log's DBC: beside it, can.log's can.dbc."""
+    return can_log.with_suffix(DBC_SUFFIX)
+
+
+def _own_can_files(out: Path) -> list[Path]:
+    """The CAN log an earlier run in `out` wrote inside it (`run --can-log`) and its DBC, those
+    there: ones outside the run directory are the user's to keep."""
     name = read_json_object(out / SUMMARY_FILENAME).get("can_log")
     if not isinstance(name, str) or Path(name).is_absolute():
-        return None
-    path = out / name
+        return []
+    log = out / name
     try:
-        path.resolve().relative_to(out.resolve())
+        log.resolve().relative_to(out.resolve())
     except (OSError, ValueError):
-        return None
-    return path if path.is_file() else None
+        return []
+    return [path for path in (log, dbc_beside(log)) if path.is_file()]
 
 
 def reuse_run_dir(out: Path) -> None:
@@ -167,9 +174,8 @@ def reuse_run_dir(out: Path) -> None:
             f"{out}: not empty and not a vfc-hil run directory (no summary.json, recording.json "
             "or samples.csv of ours): give another --out, or empty it"
         )
-    can_log = _own_can_log(out)  # named by its summary: a run's, whatever its name
-    if can_log is not None:
-        can_log.unlink()
+    for path in _own_can_files(out):  # named by its summary: a run's, whatever its name
+        path.unlink()
     for pattern in ARTEFACTS:
         for stale in out.glob(pattern):
             if stale.is_file():

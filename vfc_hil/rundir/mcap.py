@@ -494,10 +494,11 @@ def _write_can(
     return note, path
 
 
-def check_out(out: Path, force: bool) -> str | None:
-    """Why `out` cannot be written, or None; creates nothing."""
+def check_out(out: Path, force: bool, example: str = MCAP_FILENAME) -> str | None:
+    """Why `out` cannot be written, or None; creates nothing. `example`: the file name a
+    directory given as `out` is told to take."""
     if out.is_dir():  # before --force's advice: it would not help
-        return f"{out} is a directory: give the file to write, e.g. {out / MCAP_FILENAME}"
+        return f"{out} is a directory: give the file to write, e.g. {out / example}"
     if out.exists() and not force:
         return f"{out} exists: --force overwrites it"
     parent = out.absolute().parent

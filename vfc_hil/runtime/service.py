@@ -21,6 +21,8 @@ from ..control.controllers import ControlStep
 from ..drives.inproc import INTERFACE, InProcessBus
 from ..errors import UsageError
 from ..rundir.atomic import DiskFault
+from ..rundir.dbc import write_dbc
+from ..rundir.layout import dbc_beside
 from ..rundir.samples import SampleLog
 from ..telemetry.events import EventLog, ending, running
 from .histogram import DurationHistogram
@@ -168,9 +170,9 @@ class _LogWriting:
 def _can_logger(
     cfg: Config, path: Path | None, warnings: list[str], faults: list[DiskFault]
 ) -> Iterator[None]:
-    """Record every frame on the bus from a bus instance of its own, off the loop's thread; a
-    write the disk refuses ends the log and is put in `faults` (the run goes on: the drives do
-    not need it)."""
+    """Record every frame on the bus from a bus instance of its own, off the loop's thread, its
+    DBC beside it (`vfc_hil.rundir.dbc`); a write the disk refuses ends the log and is put in
+    `faults` (the run goes on: the drives do not need it)."""
     if path is None:
         yield
         return
@@ -184,6 +186,12 @@ def _can_logger(
     except BusError:
         writer.stop()
         raise
+    try:
+        write_dbc(cfg, dbc_beside(path))
+    except DiskFault as fault:  # nothing has run: the run cannot start, as without its log
+        writer.stop()
+        bus.shutdown()
+        raise BusError(f"cannot write the CAN log's DBC {fault.path}: {fault.reason}") from None
     # Not the writer itself: Notifier.stop() would close a listener that has `stop`, before
     # what its thread had not taken yet is written.
     writing = _LogWriting(writer)
