@@ -9,6 +9,7 @@ protocol's module says what its DBC leaves out.
 
 from __future__ import annotations
 
+import itertools
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from typing import Final
@@ -79,6 +80,11 @@ def message(
     overlap (strict), which catches a layout written wrong here."""
     return Message(frame_id, name, length, list(signals), senders=list(senders),
                    comment=comment, cycle_time=cycle_time_ms)  # fmt: skip
+
+
+def little_endian_starts(widths: Sequence[int]) -> list[int]:
+    """The DBC start bits of little-endian fields packed back to back from bit 0."""
+    return list(itertools.accumulate(widths, initial=0))[:-1]
 
 
 def big_endian_starts(widths: Sequence[int]) -> list[int]:

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 
 from cantools.database.can import Message, Signal
 
-from ..dbc import MASTER, dbc_text, message, signal
+from ..dbc import MASTER, dbc_text, little_endian_starts, message, signal
 from . import codec as p
 from .describe import NMT_COMMANDS, NMT_STATES, SDO_LENGTH
 from .pdo import (
@@ -38,6 +38,8 @@ U8, U16, U32 = 8, 16, 32  # field widths, bits
 NMT_LENGTH = 2  # command, node id
 EMCY_LENGTH = 8  # error code, error register, 5 bytes of the manufacturer's
 EMCY_VENDOR_BITS = 40
+EMCY = little_endian_starts((U16, U8, EMCY_VENDOR_BITS))
+SDO = little_endian_starts((U8, U16, U8, U32))  # command, index, sub-index, data
 HEARTBEAT_LENGTH = 1  # the NMT state
 TORQUES = frozenset({p.OD_TARGET_TORQUE, p.OD_TORQUE_ACTUAL})
 UNITS = {
@@ -82,8 +84,9 @@ def drive_node(node_id: int) -> str:
 
 def _pdo_signals(pdo: PdoMap, node: str, rated_nm: float | None) -> list[Signal]:
     receivers = [MASTER] if pdo.transmit else [node]
-    out, start = [], 0
-    for index in pdo.objects:
+    out = []
+    starts = little_endian_starts([MAPPABLE[i].bits for i in pdo.objects])
+    for index, start in zip(pdo.objects, starts, strict=True):
         kind = MAPPABLE[index]
         scale, unit, comment = 1.0, UNITS.get(index), None
         if index in TORQUES:
@@ -101,7 +104,6 @@ def _pdo_signals(pdo: PdoMap, node: str, rated_nm: float | None) -> list[Signal]
         out.append(signal(signal_name(index), start, kind.bits, signed=kind.code.islower(),
                           scale=scale, unit=unit, comment=comment,
                           receivers=receivers))  # fmt: skip
-        start += kind.bits
     return out
 
 
@@ -109,6 +111,7 @@ def _drive_messages(
     node_id: int, layout: PdoLayout, rated_nm: float | None, heartbeat_ms: int
 ) -> list[Message]:
     node = drive_node(node_id)
+    code, register, vendor = EMCY
     msgs = [
         message(pdo.cob_id(node_id), f"{pdo.name}_{node}", pdo.length,
                 _pdo_signals(pdo, node, rated_nm), senders=[node if pdo.transmit else MASTER],
@@ -117,10 +120,10 @@ def _drive_messages(
     ]  # fmt: skip
     msgs += [
         message(p.EMCY_BASE + node_id, f"EMCY_{node}", EMCY_LENGTH, [
-            signal("Error_Code", 0, U16, choices=EMCY_CODES, receivers=[MASTER]),
-            signal("Error_Register", U16, U8, receivers=[MASTER],
+            signal("Error_Code", code, U16, choices=EMCY_CODES, receivers=[MASTER]),
+            signal("Error_Register", register, U8, receivers=[MASTER],
                    comment="0x1001: bit 0 generic, bit 4 communication"),
-            signal("Vendor", U16 + U8, EMCY_VENDOR_BITS, receivers=[MASTER],
+            signal("Vendor", vendor, EMCY_VENDOR_BITS, receivers=[MASTER],
                    comment="manufacturer-specific error field"),
         ], senders=[node]),
         _heartbeat(node_id, node, heartbeat_ms),
@@ -133,11 +136,12 @@ def _drive_messages(
 
 
 def _sdo_signals(receivers: Sequence[str]) -> list[Signal]:
+    command, index, sub, data = SDO
     return [
-        signal("Command", 0, U8, receivers=receivers),
-        signal("Index", U8, U16, receivers=receivers),
-        signal("Subindex", U8 + U16, U8, receivers=receivers),
-        signal("Data", U8 + U16 + U8, U32, receivers=receivers),
+        signal("Command", command, U8, receivers=receivers),
+        signal("Index", index, U16, receivers=receivers),
+        signal("Subindex", sub, U8, receivers=receivers),
+        signal("Data", data, U32, receivers=receivers),
     ]
 
 

@@ -23,13 +23,18 @@ from collections.abc import Sequence
 
 from cantools.database.can import Message, Signal
 
-from ..dbc import MASTER, dbc_text, message, signal
+from ..dbc import MASTER, dbc_text, little_endian_starts, message, signal
 from . import codec as p
 
 PROTOCOL = "ODrive CANSimple (firmware 0.6)"
 # ODrive's units, as its DBC gives them.
 TURNS, TURNS_PER_S, NM = "rev", "rev/s", "Nm"
 U8, U16, U32, F32 = 8, 16, 32, 32  # field widths, bits
+FLAG = p.TRAJECTORY_DONE_BIT.bit_length()  # Trajectory_Done_Flag: bit 0 of byte 6
+# Where each frame's fields start, packed back to back as the codec's structs pack them.
+HEARTBEAT = little_endian_starts((U32, U8, U8, FLAG))
+TWO_WORDS = little_endian_starts((U32, U32))
+SDO = little_endian_starts((U8, U16, U8, U32))
 
 
 def _choices(kind: type[enum.IntEnum] | type[enum.IntFlag]) -> dict[int, str]:
@@ -82,53 +87,57 @@ def _node_messages(
         f"Motor N m: the joint torque is {direction} * {gear_ratio:g} * Input_Torque (odrive."
         "direction, odrive.gear_ratio of this run)"
     )
+    e_err, e_state, e_result, e_done = HEARTBEAT
+    first, second = TWO_WORDS
+    s_op, s_id, s_res, s_val = SDO
     return [
         msg(C.HEARTBEAT, p.HEARTBEAT_LENGTH, [
-            signal("Axis_Error", 0, U32, choices=errors, receivers=to_master),
-            signal("Axis_State", 32, U8, choices=states, receivers=to_master),
-            signal("Procedure_Result", 40, U8, choices=_choices(p.ProcedureResult),
+            signal("Axis_Error", e_err, U32, choices=errors, receivers=to_master),
+            signal("Axis_State", e_state, U8, choices=states, receivers=to_master),
+            signal("Procedure_Result", e_result, U8, choices=_choices(p.ProcedureResult),
                    receivers=to_master),
-            signal("Trajectory_Done_Flag", 48, p.TRAJECTORY_DONE_BIT.bit_length(),
-                   receivers=to_master),
+            signal("Trajectory_Done_Flag", e_done, FLAG, receivers=to_master),
         ], cycle_time_ms=heartbeat_period_ms),
         msg(C.ESTOP, p.ESTOP_LENGTH, []),
         msg(C.GET_ERROR, p.GET_ERROR_LENGTH, [
-            signal("Active_Errors", 0, U32, choices=errors, receivers=to_master),
-            signal("Disarm_Reason", 32, U32, choices=errors, receivers=to_master),
+            signal("Active_Errors", first, U32, choices=errors, receivers=to_master),
+            signal("Disarm_Reason", second, U32, choices=errors, receivers=to_master),
         ]),
         msg(C.RX_SDO, p.SDO_U32_LENGTH, [
-            signal("Opcode", 0, U8, choices=_choices(p.SdoOpcode), receivers=to_axis),
-            signal("Endpoint_ID", 8, U16, receivers=to_axis,
+            signal("Opcode", s_op, U8, choices=_choices(p.SdoOpcode), receivers=to_axis),
+            signal("Endpoint_ID", s_id, U16, receivers=to_axis,
                    comment="the endpoint's id in the firmware's flat_endpoints.json"),
-            signal("Reserved", 24, U8, receivers=to_axis),
-            signal("Value", 32, U32, receivers=to_axis,
+            signal("Reserved", s_res, U8, receivers=to_axis),
+            signal("Value", s_val, U32, receivers=to_axis,
                    comment="a write's value (a read is the 4-byte header alone)"),
         ]),
         msg(C.TX_SDO, p.SDO_U32_LENGTH, [
-            signal("Reserved0", 0, U8, receivers=to_master),
-            signal("Endpoint_ID", 8, U16, receivers=to_master),
-            signal("Reserved1", 24, U8, receivers=to_master),
-            signal("Value", 32, U32, receivers=to_master),
+            signal("Reserved0", s_op, U8, receivers=to_master),
+            signal("Endpoint_ID", s_id, U16, receivers=to_master),
+            signal("Reserved1", s_res, U8, receivers=to_master),
+            signal("Value", s_val, U32, receivers=to_master),
         ]),
         msg(C.SET_AXIS_STATE, p.SET_AXIS_STATE_LENGTHS[0], [
-            signal("Axis_Requested_State", 0, U32, choices=states, receivers=to_axis),
+            signal("Axis_Requested_State", first, U32, choices=states, receivers=to_axis),
         ]),
         msg(C.GET_ENCODER_ESTIMATES, p.ENCODER_ESTIMATES_LENGTH, [
-            signal("Pos_Estimate", 0, F32, is_float=True, unit=TURNS, receivers=to_master,
+            signal("Pos_Estimate", first, F32, is_float=True, unit=TURNS, receivers=to_master,
                    comment=joint),
-            signal("Vel_Estimate", 32, F32, is_float=True, unit=TURNS_PER_S, receivers=to_master),
+            signal("Vel_Estimate", second, F32, is_float=True, unit=TURNS_PER_S,
+                   receivers=to_master),
         ], comment="The answer to the service's remote frame of every cycle (its request: no "
                    "data)"),
         msg(C.SET_CONTROLLER_MODE, p.SET_CONTROLLER_MODE_LENGTH, [
-            signal("Control_Mode", 0, U32, choices=_choices(p.ControlMode), receivers=to_axis),
-            signal("Input_Mode", 32, U32, choices=_choices(p.InputMode), receivers=to_axis),
+            signal("Control_Mode", first, U32, choices=_choices(p.ControlMode),
+                   receivers=to_axis),
+            signal("Input_Mode", second, U32, choices=_choices(p.InputMode), receivers=to_axis),
         ]),
         msg(C.SET_INPUT_TORQUE, p.SET_INPUT_TORQUE_LENGTHS[0], [
-            signal("Input_Torque", 0, F32, is_float=True, unit=NM, receivers=to_axis,
+            signal("Input_Torque", first, F32, is_float=True, unit=NM, receivers=to_axis,
                    comment=torque),
         ]),
         msg(C.CLEAR_ERRORS, p.CLEAR_ERRORS_LENGTH, [
-            signal("Identify", 0, U8, receivers=to_axis),
+            signal("Identify", first, U8, receivers=to_axis),
         ]),
     ]  # fmt: skip
 
