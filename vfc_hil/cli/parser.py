@@ -38,6 +38,7 @@ VIEW_EXIT_CODES_HELP = (
 
 
 MCAP_DEFAULT = Path()  # `export --mcap` without OUT: RUN_DIR/run.mcap
+DBC_DEFAULT = Path()  # `export --dbc` without OUT: beside the run's CAN log (told by identity)
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
@@ -217,7 +218,7 @@ def parser() -> argparse.ArgumentParser:
         "without --force or cannot be written, a DIR that is not empty (without --force: a bag "
         "written before) or cannot be written: nothing written), 130 interrupted.",
         help="write a run directory as one MCAP file or a rosbag2 directory (Foxglove, "
-        "Lichtblick, PlotJuggler, ROS 2, rosbags)",
+        "Lichtblick, PlotJuggler, ROS 2, rosbags), or its CAN log's DBC",
         description="Write a run directory of `run`, `simulate` or `record` as one MCAP file, "
         "or as a rosbag2 directory (metadata.yaml and that file) for `ros2 bag info|play DIR`, "
         "both by ROS 2's convention (profile ros2; every channel a ROS 2 message, ros2msg "
@@ -229,7 +230,10 @@ def parser() -> argparse.ArgumentParser:
         "and /diagnostics (the drives' final states, diagnostic_msgs/msg/DiagnosticArray). "
         "Attached: config.yaml, summary.json or recording.json, events.jsonl, the CAN log. Times "
         "are the samples' SYNC times from the run's start (t = 0 at the Unix epoch); a CAN "
-        "frame's, its time on that clock, the first cycle's start at cycle 0's.",
+        "frame's, its time on that clock, the first cycle's start at cycle 0's. With --dbc "
+        "instead: the CAN database (DBC) of the run's drive protocol on its configuration's bus "
+        "(node ids, PDO mapping, ranges), which decodes its CAN log in SavvyCAN, PlotJuggler or "
+        "cantools (docs/can-logs.md).",
     )
     exp.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the run directory")
     what = exp.add_mutually_exclusive_group(required=True)
@@ -247,6 +251,15 @@ def parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="the rosbag2 directory to write, new or empty: DIR/metadata.yaml and "
         "DIR/<DIR's name>_0.mcap",
+    )
+    what.add_argument(
+        "--dbc",
+        type=Path,
+        nargs="?",
+        const=DBC_DEFAULT,
+        metavar="OUT",
+        help="the DBC file to write, from the run's config.yaml (default: beside the run's CAN "
+        "log, its name with .dbc, as `run --can-log` writes it; without one RUN_DIR/can.dbc)",
     )
     exp.add_argument(
         "--force", action="store_true",

@@ -8,7 +8,7 @@ import argparse
 from ..errors import UsageError
 from ..exitcodes import EXIT_OK
 from ..rundir.atomic import DiskFault
-from .parser import MCAP_DEFAULT
+from .parser import DBC_DEFAULT, MCAP_DEFAULT
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -39,14 +39,20 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """`export --mcap [OUT]` or `export --rosbag2 DIR`: the run directory as one MCAP file or
-    as a rosbag2 directory, its path printed."""
-    from ..rundir.mcap import export_mcap
-    from ..rundir.rosbag2dir import export_rosbag2
+    """`export --mcap [OUT]`, `--rosbag2 DIR` or `--dbc [OUT]`: the run directory as one MCAP
+    file, as a rosbag2 directory, or its CAN log's DBC; the path written printed."""
+    if args.dbc is not None:
+        from ..rundir.dbc import export_dbc
 
-    if args.rosbag2 is not None:
+        out = None if args.dbc is DBC_DEFAULT else args.dbc
+        path = export_dbc(args.run_dir, out, force=args.force)
+    elif args.rosbag2 is not None:
+        from ..rundir.rosbag2dir import export_rosbag2
+
         path = export_rosbag2(args.run_dir, args.rosbag2, force=args.force)
     else:
+        from ..rundir.mcap import export_mcap
+
         out = None if args.mcap is MCAP_DEFAULT else args.mcap
         path = export_mcap(args.run_dir, out, force=args.force)
     print(path)
