@@ -44,7 +44,7 @@ PATH = re.compile(r"(?<![\w./-])((?:" + "|".join(re.escape(d) for d in TOP_DIRS)
 MAKE = re.compile(r"(?:^|`)make (\w[\w-]*)", re.MULTILINE)  # typed: in code, not prose
 KEY_SPAN = re.compile(r"(?:--set\s+)?([a-z_][a-z0-9_]*(?:\.[a-z0-9_]+)+)(?:\s*[:=].*)?")
 FILE_SUFFIXES = {"yaml", "yml", "md", "py", "csv", "json", "png", "log", "asc", "blf", "trc", "eds",
-                 "mcap"}  # fmt: skip
+                 "mcap", "dbc"}  # fmt: skip
 
 
 def repo_files(root: Path) -> list[Path]:
