@@ -543,6 +543,16 @@ def test_set_over_a_file(tmp_path: Path) -> None:
     assert cfg.source == str(path)
 
 
+def test_the_bus_takes_python_cans_arguments_beyond_the_defaults(tmp_path: Path) -> None:
+    """`bus` is handed to can.Bus as it is: an adapter's bit rate, socketcand's host and port."""
+    path = _write(tmp_path, "bus:\n  interface: pcan\n  bitrate: 1000000\n", "bench.yaml")
+    assert load_config(path).bus == {"interface": "pcan", "channel": "vfc-hil", "bitrate": 1000000}
+    cfg = load_config(None, ["bus={interface: socketcand, channel: vcan0}", "bus.port=29536",
+                             "bus.host=127.0.0.1"])  # fmt: skip
+    assert cfg.bus == {"interface": "socketcand", "channel": "vcan0", "port": 29536,
+                       "host": "127.0.0.1"}  # fmt: skip
+
+
 def test_set_arm_parameter_keeps_the_preset() -> None:
     cfg = load_config(None, ["arm.mass_kg=[20, 3]"])
     assert cfg.arm.params == dataclasses.replace(CICESE, mass_kg=(20.0, 3.0))

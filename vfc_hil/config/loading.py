@@ -151,8 +151,9 @@ MOVED_KEYS = {
 }
 
 
-# Sections that take any key of a known set (the arm's parameters), checked when built.
-OPEN_SECTIONS = ("arm.", "plant.arm.")
+# Sections that take keys the defaults do not list: the arm's parameters (a known set, checked
+# when built) and the bus, whose keys are python-can's arguments (its interface checks them).
+OPEN_SECTIONS = ("arm.", "plant.arm.", "bus.")
 
 
 def _moved(path: str) -> str | None:
