@@ -16,6 +16,7 @@ import pytest
 
 from firmware_sim.node import SimulatedArm
 from tests.conftest import CONFIGS, REAL_TIME_TOLERANCE, tolerant
+from tests.socketcand import SocketcandSink
 from vfc_hil.cli.main import main
 from vfc_hil.config import load_config
 from vfc_hil.drives.cia402 import codec as p
@@ -220,19 +221,40 @@ def test_can_log_records_every_frame(tmp_path: Path) -> None:
     assert boot
 
 
-def test_no_drive_on_the_bus_is_a_safe_stop(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    s = run_cli(tmp_path, "--lockstep", "--set", "simulator.embedded=false",
-                "--set", "drives.boot_timeout_s=0.2", expect=3)  # fmt: skip
-    assert s["outcome"] == "stopped"
-    assert "drive 1 sent no boot-up" in s["stop_reason"]
-    assert s["cycles"] == 0
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("vfc-hil: stopped: drive 1 sent no boot-up")
-    # Said at once, not after the timeout: what the service is waiting for, and where.
-    assert err[0].startswith("vfc-hil: waiting up to 0.2 s for drive 1's boot-up (0x701) on "
-                             "the bus (interface=vfc-inproc, channel=vfc-test-")  # fmt: skip
+def test_no_drive_on_the_bus_is_a_safe_stop_said_in_one_line(tmp_path: Path) -> None:
+    """A bus another process reaches, with no drive on it: `vfc-hil run` in a process of its own,
+    where no logging is configured (so that a library's log record would reach stderr)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    with SocketcandSink() as wire:
+        argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(CONFIGS / "arm.yaml"),
+                "--out", str(out), "--no-figures", "--no-telemetry", "--lockstep",
+                "--set", "simulator.embedded=false", *wire.set_bus(),
+                "--set", "drives.boot_timeout_s=0.2"]  # fmt: skip
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 3, proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    reason = ("drive 1 sent no boot-up within 0.2 s of an NMT reset communication (is it "
+              "powered and on this bus?)")  # fmt: skip
+    assert (s["outcome"], s["stop_reason"], s["cycles"]) == ("stopped", reason, 0)
+    bus = f"interface=socketcand, channel=vcan0, host=127.0.0.1, port={wire.port}"
+    # What the service waits for, and where, said at once, not after the timeout; then the
+    # stop's one line: nothing of canopen's, nor the disable the silent drive left unanswered.
+    assert proc.stderr.splitlines() == [
+        f"vfc-hil: waiting up to 0.2 s for drive 1's boot-up (0x701) on the bus ({bus}) after "
+        "an NMT reset communication",
+        f"vfc-hil: stopped: {reason}",
+    ]
+    # The reset; the disable all the same (an SDO download of 0 to 0x6040:0) and, unanswered,
+    # its abort (0x05040000, SDO protocol timed out); the NMT stop.
+    assert wire.frames() == [
+        (p.NMT_ID, bytes([p.NmtCommand.RESET_COMMUNICATION, 1])),
+        (p.SDO_RX_BASE + 1, bytes([0x2B, 0x40, 0x60, 0x00, 0x00, 0x00, 0x00, 0x00])),
+        (p.SDO_RX_BASE + 1, bytes([0x80, 0x00, 0x00, 0x00, 0x00, 0x00, 0x04, 0x05])),
+        (p.NMT_ID, bytes([p.NmtCommand.STOP, 1])),
+    ]
 
 
 def test_embedded_simulator_needs_an_in_process_bus(

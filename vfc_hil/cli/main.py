@@ -9,6 +9,7 @@ stopped; 130 interrupted.
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -22,6 +23,11 @@ from .rundir_commands import cmd_export, cmd_report
 from .subscriber_commands import cmd_subscriber
 from .sweep_commands import cmd_sweep
 from .view_commands import cmd_view
+
+# canopen logs again what start-up's error says (an SDO timeout's abort, at ERROR); with no
+# handler anywhere, Python's last resort would print it as a stray line beside vfc-hil's own.
+# A logging configuration of the user's (on the root logger) still receives its records.
+logging.getLogger("canopen").addHandler(logging.NullHandler())
 
 COMMANDS = {
     "simulate": cmd_simulate,

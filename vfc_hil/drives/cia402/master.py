@@ -631,7 +631,8 @@ class DriveMaster:
     def disable_all(self) -> list[str]:
         """Best effort, for a start-up cut short: disable voltage on every drive start-up
         touched, the one that answered last first, then NMT stop; returns what failed, one line
-        each.
+        each, but for the disable of a drive never heard from (no boot-up, no SDO answer), which
+        is sent all the same.
 
         Every drive is tried even when one does not answer; nothing here raises.
         """
@@ -643,8 +644,13 @@ class DriveMaster:
             try:
                 self.write_controlword(node_id, p.CONTROLWORD[p.Command.DISABLE_VOLTAGE])
             except DriveError as exc:
-                failed.append(str(exc))
+                if self._heard(node_id):  # of one never heard, start-up's error says it already
+                    failed.append(str(exc))
         return failed + self.nmt_stop(order)
+
+    def _heard(self, node_id: int) -> bool:
+        """Whether the drive has sent anything this start-up: its boot-up or an SDO answer."""
+        return self._booted[node_id].is_set() or node_id in self._answered
 
     def deactivate(self) -> list[str]:
         """The lifecycle's deactivate: NMT stop to every drive."""
