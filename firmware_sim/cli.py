@@ -22,6 +22,7 @@ import can
 from vfc_hil import __version__
 from vfc_hil.cli.args import add_config_arguments, add_inject_argument
 from vfc_hil.config import Clock, Config, ConfigError, load_config, with_injection
+from vfc_hil.drives.buses import check_served_across_processes, no_socketcan_hint
 from vfc_hil.drives.simulators import simulated_arm
 
 PROG: Final = "firmware-sim"
@@ -37,7 +38,8 @@ def _parser() -> argparse.ArgumentParser:
         "torque, ODrive axes over CANSimple, or MIT mini-cheetah actuators: drives.protocol) and "
         "its rigid-body dynamics on "
         "the CAN bus of the configuration, until SIGINT or SIGTERM. Start it before `vfc-hil "
-        "run` with `simulator.embedded: false`.",
+        "run` with `simulator.embedded: false`, on a bus both processes reach (socketcan: "
+        "--config arm-socketcan; vfc-inproc and virtual are inside one process).",
         epilog="Exit codes: 0 stopped by a signal, 2 usage, configuration or bus error.",
     )
     add_config_arguments(
@@ -82,6 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         cfg: Config = with_injection(load_config(args.config, args.overrides), args.inject)
+        check_served_across_processes(cfg)  # before the bus opens
     except ConfigError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -91,7 +94,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (can.CanError, ImportError, OSError, TypeError, ValueError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(
-            f"{PROG}: error: cannot open the CAN bus ({_describe_bus(cfg.bus)}): {message}",
+            f"{PROG}: error: cannot open the CAN bus ({_describe_bus(cfg.bus)}): {message}"
+            f"{no_socketcan_hint(exc)}",
             file=sys.stderr,
         )
         return EXIT_USAGE

@@ -16,6 +16,12 @@ ARM = str(CONFIGS / "arm.yaml")
 # checks that list against configs/ itself).
 SHIPPED = ", ".join(shipped.names())
 QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.steady_state_from_s=0")
+# The hint where the kernel has no CAN, the same from vfc-hil and firmware-sim.
+NO_SOCKETCAN = (
+    "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (README, 'Virtual "
+    "SocketCAN'), or the simulated arm embedded in vfc-hil run, simulator.embedded: true "
+    "(bus.interface: vfc-inproc)"
+)
 
 
 @pytest.mark.parametrize(
@@ -167,10 +173,78 @@ def test_a_kernel_without_socketcan_is_pointed_to_uml(
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err == (
         "vfc-hil: error: cannot open CAN bus (interface=socketcan, channel=vcan0): [Errno 97] "
-        "Address family not supported by protocol; this kernel has no SocketCAN: run the command "
-        "inside tools/uml-vcan (README, 'Virtual SocketCAN'), or use bus.interface: vfc-inproc"
+        f"Address family not supported by protocol{NO_SOCKETCAN}"
     )
     assert not (tmp_path / "run").exists()
+
+
+def test_firmware_sim_on_a_kernel_without_socketcan_gets_the_same_hint(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import can
+
+    from firmware_sim.cli import main as firmware_sim
+
+    def no_can(**kwargs: object) -> can.BusABC:
+        raise OSError(97, "Address family not supported by protocol")
+
+    monkeypatch.setattr(can, "Bus", no_can)
+    assert firmware_sim(["--config", "arm-socketcan"]) == 2
+    assert capsys.readouterr().err == (
+        "firmware-sim: error: cannot open the CAN bus (socketcan vcan0): [Errno 97] Address "
+        f"family not supported by protocol{NO_SOCKETCAN}\n"
+    )
+
+
+# What serves drives in another process instead of an in-process bus, said by both commands.
+INSTEAD = ("use a SocketCAN bus such as vcan0 (--config arm-socketcan; run inside tools/uml-vcan "
+           "where the kernel has no CAN)")  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["vfc-hil", "run", "--set", "simulator.embedded=false"],
+         "vfc-hil: error: --set: simulator.embedded: false, so the drives must answer from "
+         "outside this process, and bus.interface 'vfc-inproc' is a bus inside it alone: "
+         f"{INSTEAD}, or simulator.embedded: true (bus.interface: vfc-inproc)"),
+        (["vfc-hil", "run", "-c", "arm-socketcan", "--lockstep", "--set", "bus.interface=virtual"],
+         "vfc-hil: error: --set: bus.interface: 'virtual' is a bus inside this process alone, and "
+         "with simulator.embedded false the drives must answer from outside it: "
+         f"{INSTEAD}, or simulator.embedded: true (bus.interface: vfc-inproc)"),
+        (["firmware-sim"],
+         "firmware-sim: error: defaults: bus.interface: 'vfc-inproc' is a bus inside this process "
+         "alone: no service in another process reaches the drives on it; "
+         f"{INSTEAD}, or no firmware-sim: vfc-hil run with simulator.embedded: true "
+         "(bus.interface: vfc-inproc)"),
+        (["firmware-sim", "-c", "arm-socketcan", "--set", "bus.interface=virtual"],
+         "firmware-sim: error: --set: bus.interface: 'virtual' is a bus inside this process "
+         f"alone: no service in another process reaches the drives on it; {INSTEAD}, or no "
+         "firmware-sim: vfc-hil run with simulator.embedded: true (bus.interface: vfc-inproc)"),
+    ],
+    ids=["run-inproc", "run-virtual", "firmware-sim-inproc", "firmware-sim-virtual"],
+)  # fmt: skip
+def test_drives_in_another_process_on_an_in_process_bus_are_refused_at_once(
+    argv: list[str],
+    line: str,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """No bus opened, nothing created: the boot-up that no drive can send is not waited for."""
+    import can
+
+    from firmware_sim.cli import main as firmware_sim
+
+    def no_bus(**kwargs: object) -> can.BusABC:
+        raise AssertionError("a bus was opened")
+
+    monkeypatch.setattr(can, "Bus", no_bus)
+    monkeypatch.chdir(tmp_path)  # a run directory would appear under ./runs
+    command = {"vfc-hil": main, "firmware-sim": firmware_sim}[argv[0]]
+    assert command(argv[1:]) == 2
+    assert capsys.readouterr() == ("", line + "\n")
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize(

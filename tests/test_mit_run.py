@@ -21,6 +21,7 @@ import pytest
 import firmware_sim.mit_node
 from firmware_sim.mit_node import SimActuator, SimulatedMitArm
 from tests.conftest import CONFIGS
+from tests.socketcand import SocketcandSink
 from vfc_hil.cli.main import main
 from vfc_hil.config import load_config
 from vfc_hil.drives.gearing import motor_torque
@@ -330,8 +331,9 @@ def test_an_actuator_that_never_answers_the_enter_exits_the_others_motor_mode(
 
 def test_an_actuator_that_never_answers_at_all_stops_start_up(tmp_path: Path) -> None:
     run = Run(tmp_path)
-    assert run(*SHORT, "--set", "simulator.embedded=false", "--set",
-               "drives.boot_timeout_s=0.2") == EXIT_FAULT  # fmt: skip
+    with SocketcandSink() as wire:  # a bus another process reaches, with no actuator on it
+        assert run(*SHORT, "--set", "simulator.embedded=false", *wire.set_bus(), "--set",
+                   "drives.boot_timeout_s=0.2") == EXIT_FAULT  # fmt: skip
     assert run.summary()["stop_reason"] == (
         "drive 1 did not answer an exit motor mode frame within 0.2 s (is it powered, on this "
         "bus, with this motor id?)"

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import can
 import pytest
 
 import tests.test_mit_run as mit
@@ -18,7 +17,6 @@ import tests.test_odrive_run as odrive
 from firmware_sim.mit_node import SimulatedMitArm
 from firmware_sim.odrive_node import SimulatedOdriveArm
 from tests.stops import WAYS_OUT, break_the_cycles_at, ended_by
-from vfc_hil.config import load_config
 
 AT = 100  # the cycle a way out is placed at, in lockstep
 SHORT = ("--duration", "1", "--set", "run.steady_state_from_s=0")
@@ -70,18 +68,14 @@ def arms(monkeypatch: pytest.MonkeyPatch, protocol: Protocol) -> list[Any]:
 
 
 def test_a_run_against_drives_on_their_own_receive_thread_completes(
-    tmp_path: Path, protocol: Protocol
+    tmp_path: Path, protocol: Protocol, arms: list[Any]
 ) -> None:
-    """As `firmware-sim` runs them beside the service: a Notifier's thread, not inline."""
+    """As `firmware-sim` runs them beside the service: a Notifier's thread, not inline (the
+    embedded arm on python-can's virtual bus has one)."""
     run = protocol.run(tmp_path)
-    cfg = load_config(protocol.config, [f"bus.channel={run.channel}", "loop.clock=lockstep"])
-    arm = protocol.arm(cfg, can.Bus(interface="vfc-inproc", channel=run.channel), "lockstep")
-    arm.start()
-    try:
-        assert run(*SHORT, "--set", "simulator.embedded=false") == 0
-    finally:
-        arm.stop()
+    assert run(*SHORT, "--set", "bus.interface=virtual") == 0
     assert run.summary()["outcome"] == "completed"
+    (arm,) = arms  # on virtual, never inline: that needs vfc-inproc (firmware_sim/endpoint.py)
     assert protocol.at_rest(arm) == {protocol.rest}
 
 

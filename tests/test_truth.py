@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import CONFIGS
+from tests.socketcand import SocketcandSink
 from vfc_hil.cli.main import main
 from vfc_hil.config import load_config
 from vfc_hil.plant.rigid_body import ArmPlant, TruthRecorder
@@ -194,8 +195,9 @@ def test_lockstep_truth_follows_the_plant_apart_from_the_model(tmp_path: Path) -
 
 
 def test_an_arm_in_another_process_gives_no_truth_and_says_why(tmp_path: Path) -> None:
-    s = _lockstep(tmp_path / "run", "--set", "simulator.embedded=false",
-                  "--set", "drives.boot_timeout_s=0.2", expect=3)  # fmt: skip
+    with SocketcandSink() as wire:  # a bus another process reaches, with no drive on it
+        s = _lockstep(tmp_path / "run", "--set", "simulator.embedded=false", *wire.set_bus(),
+                      "--set", "drives.boot_timeout_s=0.2", expect=3)  # fmt: skip
     assert s["truth"] is None
     assert "simulator.embedded: false" in s["truth_note"]
     assert not (tmp_path / "run" / FILENAME).exists()

@@ -18,6 +18,7 @@ import can
 
 from ..config import Clock, Config, ConfigError
 from ..control.controllers import ControlStep
+from ..drives.buses import check_drives_reachable, in_process, no_socketcan_hint
 from ..drives.inproc import INTERFACE, InProcessBus
 from ..errors import UsageError
 from ..rundir.atomic import DiskFault
@@ -32,8 +33,6 @@ if TYPE_CHECKING:
     from ..plant.rigid_body import TruthRecorder
 
 US_PER_S = 1e6
-# The buses the embedded arm can share with the service: in this process only.
-IN_PROCESS_INTERFACES = (INTERFACE, "virtual")
 
 
 class BusError(UsageError):
@@ -119,7 +118,7 @@ def check_can_config(cfg: Config, source: str) -> None:
             f"({lp.period_s:g} s), or a late TPDO would pass for the next cycle's; lower it "
             "with the period",
         )
-    if cfg.simulator.embedded and cfg.bus.get("interface") not in IN_PROCESS_INTERFACES:
+    if cfg.simulator.embedded and not in_process(cfg.bus):
         raise ConfigError(
             source,
             "simulator.embedded",
@@ -127,6 +126,7 @@ def check_can_config(cfg: Config, source: str) -> None:
             f"or virtual), not {cfg.bus.get('interface')!r}; run `firmware-sim --config FILE` "
             "beside the service",
         )
+    check_drives_reachable(cfg)
 
 
 def open_bus(cfg: Config) -> can.BusABC:
@@ -134,13 +134,9 @@ def open_bus(cfg: Config) -> can.BusABC:
         return can.Bus(**cfg.bus)
     except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
         desc = ", ".join(f"{k}={v}" for k, v in cfg.bus.items())
-        hint = ""
-        if "Address family not supported" in str(exc):  # EAFNOSUPPORT: no CAN in this kernel
-            hint = (
-                "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (README, "
-                f"'Virtual SocketCAN'), or use bus.interface: {INTERFACE}"
-            )
-        elif cfg.bus.get("interface") == INTERFACE and INTERFACE not in can.interfaces.BACKENDS:
+        hint = no_socketcan_hint(exc)
+        unregistered = INTERFACE not in can.interfaces.BACKENDS
+        if not hint and cfg.bus.get("interface") == INTERFACE and unregistered:
             hint = (
                 f"; {INTERFACE} is vfc-hil's own interface, which python-can finds in the "
                 "installed package's metadata: install it (pip install -e ., as make does)"
