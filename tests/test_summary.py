@@ -103,6 +103,12 @@ def test_late_syncs_are_warned() -> None:
     assert timing_warning(_timing(p99_us=250.0), 8000, 0.0025, **WARN) is None
 
 
+def test_a_run_without_a_cycle_has_no_timing_warning() -> None:
+    """Its SYNCs may have been late, but there are no figures for the timing to change."""
+    t = _timing(deadline_misses=3, feedback_misses=3, p99_us=2500.0)
+    assert timing_warning(t, 0, 0.0025, **WARN) is None
+
+
 def test_the_printed_summary_has_the_timing_line() -> None:
     summary = {
         "command": "run", "controller": "two_loop", "mode": "realtime", "cycles": 7800,
@@ -114,6 +120,7 @@ def test_the_printed_summary_has_the_timing_line() -> None:
         "realtime": {"scheduler": "normal (SCHED_FIFO 50 refused)"},
     }  # fmt: skip
     lines = describe(summary, Path("runs/x")).splitlines()
+    assert lines[0] == "run two_loop (realtime): 7800 cycles, 19.50 s, completed"
     assert lines[-2] == (
         "  timing         291 deadline misses (3.7 %), 290 samples not used, SYNC lateness p99 "
         "2.5 ms, max 4.1 ms; normal (SCHED_FIFO 50 refused)"
@@ -122,6 +129,10 @@ def test_the_printed_summary_has_the_timing_line() -> None:
         summary["realtime"] = {"scheduler": "SCHED_FIFO 50", "memory_locked": locked}
         line = describe(summary, Path("runs/x")).splitlines()[-2]
         assert line.endswith(f"; SCHED_FIFO 50, {said}")
+    # The deadlines the loop skipped are the cycles short of duration / period: said first.
+    summary["timing"]["skipped_cycles"] = 200
+    line = describe(summary, Path("runs/x")).splitlines()[0]
+    assert line == "run two_loop (realtime): 7800 cycles and 200 skipped, 19.50 s, completed"
 
 
 def _summarize(**kwargs: Any) -> dict[str, Any]:

@@ -198,14 +198,17 @@ def timing_warning(
 
     A missed deadline holds the torque a period longer and an unused sample stretches the next
     Euler interval: beyond a small fraction of the cycles the figures are not the controller's
-    alone. So are they when the SYNCs, hence the torques, are late by much of a period.
+    alone. So are they when the SYNCs, hence the torques, are late by much of a period. A run
+    without a cycle has no figures to change.
     """
+    if not cycles:
+        return None
     why = []
     affected = (
         timing["deadline_misses"] + timing["uncertain_syncs"] + timing["implausible_samples"]
         + timing.get("ambiguous_answers", 0)
     )  # fmt: skip
-    if cycles and affected > fraction * cycles:
+    if affected > fraction * cycles:
         why.append(
             f"{affected} cycles ({100 * affected / cycles:.2g} %) missed their deadline or "
             f"sample (more than run.timing_warning_fraction, {100 * fraction:g} %)"
@@ -307,9 +310,13 @@ def describe(summary: dict[str, Any], run_dir: Path) -> str:
     else:
         steady = f"no steady state: {note}"
         speed = "  tip speed      no steady state"
+    cycles = counted(summary["cycles"], "cycle")
+    # Deadlines the loop skipped after overrunning whole periods: cycles the run was to have.
+    skipped = (summary.get("timing") or {}).get("skipped_cycles", 0)
+    if skipped:
+        cycles += f" and {skipped} skipped"
     lines = [
-        f"{summary['command']} {summary['controller']} ({summary['mode']}): "
-        f"{counted(summary['cycles'], 'cycle')}, "
+        f"{summary['command']} {summary['controller']} ({summary['mode']}): {cycles}, "
         f"{summary['duration_s']:.2f} s, {summary['outcome']}",
         f"  contour error  e_C(0) {_mm(e['initial'])}; {steady}",
         "  settling       "
