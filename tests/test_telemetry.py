@@ -314,6 +314,34 @@ def test_json_messages() -> None:
         decode_json(b"\xff{")
 
 
+def test_the_docs_hex_example_is_the_encoders_message() -> None:
+    """docs/telemetry.md's one-sample message, line by line, against encode_batch of its row;
+    a line's `...` leaves out the middle of the row, whose last field it names in parentheses."""
+    doc = (REPO / "docs" / "telemetry.md").read_text(encoding="utf-8")
+    intro, _, rest = doc.partition("is, in hex (148 bytes):\n\n```\n")
+    assert rest, "the example is not where the test looks for it"
+    described = (
+        "`dropped_before = 3` and the row `t = 1.5, cycle = 7, q1..tau2 = 0, 1, ..., 13, "
+        "lateness = 2^-10, drive words 0x0637, 0x80001237`"
+    )
+    assert described in " ".join(intro.split())
+    row = (1.5, 7, *[float(k) for k in range(14)], 2.0**-10, 0x0637, 0x80001237)
+    message = encode_batch([row], dropped_before=3)
+    assert len(message) == 148
+    lines = rest.partition("```")[0].splitlines()
+    words = [line.split("  ")[0].split() for line in lines]  # the hex, before the labels
+    tau2 = HEADER_SIZE + FIELD_OFFSETS["tau2"]
+    parts = [
+        message[:HEADER_SIZE],
+        message[HEADER_SIZE : HEADER_SIZE + FIELD_OFFSETS["q1"]],
+        message[HEADER_SIZE + FIELD_OFFSETS["q1"] : HEADER_SIZE + FIELD_OFFSETS["qd1"]],
+        message[HEADER_SIZE + FIELD_OFFSETS["lateness"] :],
+    ]
+    assert ["".join(w for w in line if w != "...") for line in words] == [p.hex() for p in parts]
+    assert words[2][-1] == "..."
+    assert lines[2].endswith(f"tau2 = 13 ({message[tau2 : tau2 + 8].hex()})")
+
+
 def test_docs_describe_every_field() -> None:
     doc = (REPO / "docs" / "telemetry.md").read_text(encoding="utf-8")
     for name, offset in FIELD_OFFSETS.items():
