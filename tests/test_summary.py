@@ -110,7 +110,7 @@ def test_a_run_without_a_cycle_has_no_timing_warning() -> None:
 
 
 def test_the_printed_summary_has_the_timing_line() -> None:
-    summary = {
+    summary: dict[str, Any] = {
         "command": "run", "controller": "two_loop", "mode": "realtime", "cycles": 7800,
         "duration_s": 19.5, "outcome": "completed", "steady_state_note": "short",
         "contour_error_m": {"initial": -0.25}, "speed_mps": {}, "settling_time_s": None,
