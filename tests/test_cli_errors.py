@@ -30,7 +30,9 @@ NO_SOCKETCAN = (
         ([], "vfc-hil: error: the following arguments are required: COMMAND"),
         (["frob"], "vfc-hil: error: argument COMMAND: invalid choice: 'frob' (choose from "
                    "'simulate', 'run', 'monitor', 'record', 'stop', 'view', 'report', "
-                   "'export', 'configs', 'sweep')"),
+                   "'export', 'configs', 'sweep', 'completion')"),
+        (["completion", "fish"], "vfc-hil completion: error: argument SHELL: invalid choice: "
+         "'fish' (choose from 'bash')"),
         (["run", "--bogus"], "vfc-hil run: error: unrecognized arguments: --bogus"),
         (["configs", "show", "arm", "-x"],
          "vfc-hil configs show: error: unrecognized arguments: -x"),

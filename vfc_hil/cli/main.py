@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from ..errors import VfcHilError
 from ..exitcodes import EXIT_INTERRUPTED, EXIT_OK
+from .completion import cmd_completion
 from .configs_commands import cmd_configs
 from .parser import parser
 from .run_commands import cmd_run, cmd_simulate
@@ -40,6 +41,7 @@ COMMANDS = {
     "export": cmd_export,
     "view": cmd_view,
     "sweep": cmd_sweep,
+    "completion": cmd_completion,
 }
 
 

@@ -12,6 +12,7 @@ from .. import __version__
 from ..config import CONTROLLER_KINDS
 from ..rundir.layout import FORMAT_CSV, RECORD_FORMATS
 from .args import add_config_arguments, add_inject_argument
+from .parser_base import Parser
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 completed, 2 usage or configuration error, 3 safe stop on a fault (drives, "
@@ -64,8 +65,8 @@ def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+def parser() -> Parser:
+    p = Parser(
         prog="vfc-hil",
         description="Velocity field control of robot arms (Moreno & Kelly 2002): simulation, "
         "hardware-in-the-loop runs over CAN, figures.",
@@ -241,8 +242,27 @@ def parser() -> argparse.ArgumentParser:
     exp.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
     _add_configs_parser(sub)
     _add_sweep_parser(sub)
+    _add_completion_parser(sub)
     _know_their_parsers(sub)
     return p
+
+
+SHELLS = ("bash",)  # those vfc_hil.cli.completion writes a script for
+
+
+def _add_completion_parser(sub: Any) -> None:
+    """`vfc-hil completion bash`: the shell completion script (vfc_hil.cli.completion)."""
+    comp = sub.add_parser(
+        "completion",
+        help="print the shell completion script (bash)",
+        description="Print the completion script for SHELL: the commands, their options, the "
+        "shipped configurations and the keys of --set of this installation. Load it with "
+        '`eval "$(vfc-hil completion bash)"` in ~/.bashrc, or save it as '
+        "~/.local/share/bash-completion/completions/vfc-hil (print it again after an "
+        "upgrade). See docs/cli.md.",
+        epilog="Exit codes: 0 printed, 2 usage error.",
+    )
+    comp.add_argument("shell", choices=SHELLS, metavar="SHELL", help="bash")
 
 
 def _know_their_parsers(sub: Any) -> None:
