@@ -18,8 +18,8 @@ SHIPPED = ", ".join(shipped.names())
 QUICK = ("--lockstep", "--no-telemetry", "--duration", "0.1", "--set", "run.steady_state_from_s=0")
 # The hint where the kernel has no CAN, the same from vfc-hil and firmware-sim.
 NO_SOCKETCAN = (
-    "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (README, 'Virtual "
-    "SocketCAN'), or the simulated arm embedded in vfc-hil run, simulator.embedded: true "
+    "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (user-mode Linux with "
+    "vcan0 up), or the simulated arm embedded in vfc-hil run, simulator.embedded: true "
     "(bus.interface: vfc-inproc)"
 )
 

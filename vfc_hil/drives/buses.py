@@ -70,6 +70,6 @@ def no_socketcan_hint(exc: BaseException) -> str:
     if getattr(exc, "errno", None) != no_can and os.strerror(no_can) not in str(exc):
         return ""  # the errno itself, or its words in an error that wraps it
     return (
-        "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (README, "
-        f"'Virtual SocketCAN'), or the simulated arm embedded in vfc-hil run, {EMBEDDED_ARM}"
+        "; this kernel has no SocketCAN: run the command inside tools/uml-vcan (user-mode Linux "
+        f"with vcan0 up), or the simulated arm embedded in vfc-hil run, {EMBEDDED_ARM}"
     )
