@@ -9,18 +9,30 @@ and the in-process buses are refused for both.
 from __future__ import annotations
 
 import contextlib
+import os
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import TracebackType
 from typing import Any, Final
+
+from tests.conftest import REPO
+from tests.pipes import first_line
 
 HOST: Final = "127.0.0.1"
 CHANNEL: Final = "vcan0"  # the name socketcand would open; nothing here reads it
 RECV_BYTES: Final = 4096
 POLL_S: Final = 0.01
 JOIN_S: Final = 5.0
+START_S: Final = 10.0  # a process's interpreter start and imports, on a loaded machine
+HEARD_S: Final = 5.0
+STOP_S: Final = 5.0
+
+Frames = list[tuple[int, bytes]]
 
 
 class SocketcandSink:
@@ -45,12 +57,12 @@ class SocketcandSink:
         settings = ", ".join(f"{k}: {v}" for k, v in self.bus.items())
         return "--set", f"bus={{{settings}}}"
 
-    def frames(self) -> list[tuple[int, bytes]]:
+    def frames(self) -> Frames:
         """(id, data) of every frame sent to it so far, in order of arrival."""
         with self._lock:
             return list(self._frames)
 
-    def wait_for(self, found: Callable[[list[tuple[int, bytes]]], bool], timeout: float) -> bool:
+    def wait_for(self, found: Callable[[Frames], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
         while not found(self.frames()):
             if time.monotonic() > deadline:
@@ -119,3 +131,25 @@ class SocketcandSink:
                             self._frames.append(frame)
         except OSError:  # closed, by the client or on exit
             return
+
+
+def firmware_sim_heard(args: Sequence[str], heard: Callable[[Frames], bool]) -> tuple[str, Frames]:
+    """`firmware-sim ARGS` in a process of its own on a stand-in, until `heard` holds of the
+    frames it sent, then SIGTERM, on which it must exit 0: its first line, and those frames."""
+    with SocketcandSink() as wire:
+        argv = [sys.executable, "-m", "firmware_sim.cli", *args, *wire.set_bus()]
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        proc = subprocess.Popen(argv, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
+        try:
+            assert proc.stderr is not None
+            line = first_line(proc.stderr, START_S)
+            assert wire.wait_for(heard, HEARD_S), wire.frames()
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=STOP_S) == 0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(timeout=STOP_S)
+            if proc.stderr is not None:
+                proc.stderr.close()
+        return line, wire.frames()

@@ -9,10 +9,6 @@ MOTOR_MODE, stm32f4xx_it.c). Inline delivery: every frame is handled before its 
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from uuid import uuid4
@@ -21,8 +17,7 @@ import can
 import pytest
 
 from firmware_sim.mit_node import SimulatedMitArm
-from tests.conftest import REPO
-from tests.pipes import first_line
+from tests.socketcand import firmware_sim_heard
 from vfc_hil.config import Config, load_config
 from vfc_hil.drives.frames import frame
 from vfc_hil.drives.gearing import joint_torque
@@ -281,19 +276,7 @@ def test_a_bug_in_the_timer_thread_rests_the_actuators(
 
 
 def test_firmware_sim_runs_the_mit_arm_in_its_own_process() -> None:
-    argv = [sys.executable, "-m", "firmware_sim.cli", "--config", "arm-mit", "--lockstep",
-            "--set", f"bus.channel=cli-{uuid4()}"]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(argv, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
-    try:
-        assert proc.stderr is not None
-        line = first_line(proc.stderr, 10.0)  # interpreter start and imports
-        assert line.startswith("firmware-sim: drives 1, 2 on vfc-inproc cli-"), line
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=5.0) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(timeout=5.0)
-        if proc.stderr is not None:
-            proc.stderr.close()
+    """On a bus that reaches this process; MIT actuators speak only when spoken to: nothing."""
+    line, frames = firmware_sim_heard(["--config", "arm-mit", "--lockstep"], lambda f: True)
+    assert line == "firmware-sim: drives 1, 2 on socketcand vcan0, lockstep clock; Ctrl-C to stop\n"
+    assert frames == []

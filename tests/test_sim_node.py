@@ -9,10 +9,6 @@ trip, which the simulation answers only after every frame sent before it.
 from __future__ import annotations
 
 import dataclasses
-import os
-import signal
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -27,8 +23,7 @@ from canopen.objectdictionary import ODArray, ODRecord, ODVariable, datatypes, i
 
 from firmware_sim.cli import main
 from firmware_sim.node import EDS_PATH, SimulatedArm
-from tests.pipes import first_line
-from tests.socketcand import SocketcandSink
+from tests.socketcand import firmware_sim_heard
 from vfc_hil.config import Config, load_config
 from vfc_hil.drives.cia402 import codec as c
 from vfc_hil.drives.cia402.settings import settings_of as cia402_settings
@@ -656,31 +651,13 @@ def test_cli_bad_config_is_one_line_and_exit_2(
 
 def test_cli_runs_until_sigterm() -> None:
     """In a process of its own, on a bus that reaches this one: its drives' boot-ups arrive."""
-    with SocketcandSink() as wire:
-        argv = [sys.executable, "-m", "firmware_sim.cli", "--lockstep", *wire.set_bus()]
-        env = {**os.environ, "PYTHONPATH": str(REPO)}
-        proc = subprocess.Popen(argv, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
-        try:
-            assert proc.stderr is not None
-            line = first_line(proc.stderr, 10.0)  # interpreter start and imports
-            assert line == (
-                "firmware-sim: drives 1, 2 on socketcand vcan0, lockstep clock; Ctrl-C to stop\n"
-            )
-            ids = {c.HEARTBEAT_BASE + node for node in (1, 2)}
-            assert wire.wait_for(lambda frames: ids <= {i for i, _ in frames}, 5.0)
-            # Each drive's first frame: its boot-up, before its heartbeats.
-            first: dict[int, bytes] = {}
-            for i, data in wire.frames():
-                first.setdefault(i, data)
-            assert {i: first[i] for i in ids} == dict.fromkeys(ids, b"\x00")
-            proc.send_signal(signal.SIGTERM)
-            assert proc.wait(timeout=5.0) == 0
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait(timeout=5.0)
-            if proc.stderr is not None:
-                proc.stderr.close()
+    ids = {c.HEARTBEAT_BASE + node for node in (1, 2)}
+    line, frames = firmware_sim_heard(["--lockstep"], lambda f: ids <= {i for i, _ in f})
+    assert line == "firmware-sim: drives 1, 2 on socketcand vcan0, lockstep clock; Ctrl-C to stop\n"
+    first: dict[int, bytes] = {}  # each drive's first frame: its boot-up, before its heartbeats
+    for i, data in frames:
+        first.setdefault(i, data)
+    assert {i: first[i] for i in ids} == dict.fromkeys(ids, b"\x00")
 
 
 def test_a_heartbeat_sent_as_the_arm_stops_goes_nowhere_rather_than_onto_a_closed_bus() -> None:

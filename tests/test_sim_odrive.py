@@ -7,10 +7,6 @@ what the arm answered is waiting on the master's bus when the send returns.
 from __future__ import annotations
 
 import math
-import os
-import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from uuid import uuid4
@@ -19,9 +15,7 @@ import can
 import pytest
 
 from firmware_sim.odrive_node import SimulatedOdriveArm
-from tests.conftest import REPO
-from tests.pipes import first_line
-from tests.socketcand import SocketcandSink
+from tests.socketcand import firmware_sim_heard
 from vfc_hil.config import Config, load_config
 from vfc_hil.drives.frames import frame
 from vfc_hil.drives.gearing import joint_torque
@@ -294,25 +288,10 @@ def test_inline_needs_the_in_process_bus() -> None:
 
 def test_firmware_sim_runs_the_odrive_arm_in_its_own_process() -> None:
     """On a bus that reaches this process: both axes' heartbeats arrive here."""
-    with SocketcandSink() as wire:
-        argv = [sys.executable, "-m", "firmware_sim.cli", "--config", "arm-odrive", "--lockstep",
-                *wire.set_bus()]  # fmt: skip
-        env = {**os.environ, "PYTHONPATH": str(REPO)}
-        proc = subprocess.Popen(argv, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
-        try:
-            assert proc.stderr is not None
-            line = first_line(proc.stderr, 10.0)  # interpreter start and imports
-            assert line.startswith("firmware-sim: drives 1, 2 on socketcand vcan0, "), line
-            heartbeats = {p.arbitration_id(node, p.Command.HEARTBEAT) for node in (1, 2)}
-            assert wire.wait_for(lambda frames: heartbeats <= {i for i, _ in frames}, 5.0)
-            proc.send_signal(signal.SIGTERM)
-            assert proc.wait(timeout=5.0) == 0
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait(timeout=5.0)
-            if proc.stderr is not None:
-                proc.stderr.close()
+    heartbeats = {p.arbitration_id(node, p.Command.HEARTBEAT) for node in (1, 2)}
+    line, _ = firmware_sim_heard(["--config", "arm-odrive", "--lockstep"],
+                                 lambda frames: heartbeats <= {i for i, _ in frames})  # fmt: skip
+    assert line == "firmware-sim: drives 1, 2 on socketcand vcan0, lockstep clock; Ctrl-C to stop\n"
 
 
 def test_turns_are_radians_at_the_motor() -> None:
