@@ -115,8 +115,6 @@ REFUSED = [
                  id="arm-key"),
     pytest.param("plant:\n  arm:\n    name: other\n", "plant.arm.name", "additionalProperties",
                  id="plant-arm-key"),
-    pytest.param("bus:\n  bitrate: 1000000\n", "bus.bitrate", "additionalProperties",
-                 id="bus-key"),
     pytest.param("cia402:\n  master:\n    quick_stop_option: 3\n",
                  "cia402.master.quick_stop_option", "enum", id="quick-stop-option"),
     pytest.param("mit:\n  preset: [ak80_9, ak60_6]\n", "mit.preset", "enum", id="mit-preset"),
@@ -151,6 +149,13 @@ def test_what_the_loader_refuses_the_schema_refuses(
     assert key == named or key.startswith(named + "."), refused.value
     errors = list(_validator().iter_errors(_data(text)))
     assert [(_schema_path(e), e.validator) for e in errors] == [(key, keyword)], errors
+
+
+def test_the_bus_takes_python_cans_arguments_in_the_schema_as_in_the_loader() -> None:
+    """The bus is handed to can.Bus(**bus): a key its defaults lack is python-can's to judge."""
+    text = "bus:\n  interface: socketcan\n  channel: can0\n  bitrate: 1000000\n"
+    assert list(_validator().iter_errors(_data(text))) == []
+    assert load_config(None, ["bus.bitrate=1000000"]).bus["bitrate"] == 1000000
 
 
 def test_a_bound_in_the_schema_is_the_constraint_s_own() -> None:

@@ -28,7 +28,13 @@ from .comments import header, key_comments
 from .constraints import Check, Stated
 from .injection import PATTERN as FAULT_PATTERN
 from .injection import FaultSpec
-from .loading import DEFAULTS_RESOURCE, OPEN_SECTIONS, RESOURCES, YamlLoader
+from .loading import (
+    ARM_PARAMETER_SECTIONS,
+    BUS_SECTION,
+    DEFAULTS_RESOURCE,
+    RESOURCES,
+    YamlLoader,
+)
 from .schema import Config, GainMatrix, with_protocol_sections
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -207,14 +213,18 @@ def _value(
 
 
 def _mapping(path: str, checks: tuple[Check, ...], values: Any, notes: _Notes) -> dict[str, Any]:
-    """A section of names to values: the arm's parameters in `plant.arm`, else the keys its
+    """A section of names to values: the arm's parameters in `plant.arm`; the bus's keys, which
+    are python-can's arguments (its defaults' described, any other taken); else the keys its
     defaults have (the loader refuses others), each of `values`."""
-    if f"{path}." in OPEN_SECTIONS:
+    if f"{path}." in ARM_PARAMETER_SECTIONS:
         return _closed(_arm_params(path, notes))
     default = notes.of(path)
     keys = list(default) if isinstance(default, dict) else []
     each = {} if values is None else _value(values, path, checks, None, notes)
-    return _closed({k: notes.annotate(each, f"{path}.{k}") for k in keys})
+    properties = {k: notes.annotate(each, f"{path}.{k}") for k in keys}
+    if f"{path}." == BUS_SECTION:
+        return {"type": "object", "properties": properties}
+    return _closed(properties)
 
 
 def _closed(properties: dict[str, Any]) -> dict[str, Any]:

@@ -155,8 +155,11 @@ MOVED_KEYS = {
 }
 
 
-# Sections that take any key of a known set (the arm's parameters), checked when built.
-OPEN_SECTIONS = ("arm.", "plant.arm.")
+# Sections that take keys the defaults do not list: the arm's parameters (a known set, checked
+# when built) and the bus, whose keys are python-can's arguments (its interface checks them).
+ARM_PARAMETER_SECTIONS = ("arm.", "plant.arm.")
+BUS_SECTION = "bus."
+OPEN_SECTIONS = (*ARM_PARAMETER_SECTIONS, BUS_SECTION)
 
 
 def _moved(path: str) -> str | None:
