@@ -422,9 +422,11 @@ def test_a_starved_loop_stops_before_the_tip_runs_away(
     sys.setswitchinterval(STARVED_SWITCH_S)
     try:
         with flooding(channel, flood, lambda k: (0x7F0, b"\x55")):
+            # loop.max_gap_s 0.3 s: a host loaded by other work puts a gap of the flood's past
+            # the suite's 0.1 s, a category 0 stop that is not this test's.
             s = run_cli(tmp_path, "--duration", "8", "--set", f"bus.channel={channel}",
-                        "--set", "loop.max_miss_fraction=0.25", *NEAR_REST,
-                        expect=EXIT_FAULT)  # fmt: skip
+                        "--set", "loop.max_miss_fraction=0.25", "--set", "loop.max_gap_s=0.3",
+                        *NEAR_REST, expect=EXIT_FAULT)  # fmt: skip
     finally:
         sys.setswitchinterval(switch)
     assert s["stop_reason"].startswith("the loop missed "), s["stop_reason"]

@@ -19,6 +19,7 @@ import can
 import pytest
 
 import firmware_sim.node
+from tests.conftest import tolerant
 from tests.faulty_bus import FaultyBus, Intruder, install, is_sync
 from tests.test_run_faults import assert_drives_stopped
 from tests.test_safe_stop import AT, CALM, MAX_MISSED, NODES, NOT_USED, PERIOD, Run, stopped_at
@@ -229,8 +230,11 @@ def test_the_paper_s_run_on_third_party_drives(
     """20 s against drives with a vendor's power-on mapping and no echo, in lockstep and in real
     time: the paper's figures, and the drives disabled at the end."""
     run = Run(tmp_path)
+    # Real time on a host loaded by other work: its timing tolerated (a late proof SYNC's
+    # answer, a stall), as every real-time run of the paper's in the suite does.
+    loaded = () if lockstep else tuple(tolerant())
     code = run(*THIRD_PARTY, "--duration", "20", "--set", "run.steady_state_from_s=5",
-               *CALM, lockstep=lockstep)  # fmt: skip
+               *CALM, *loaded, lockstep=lockstep)  # fmt: skip
     s = run.summary()
     assert (code, s["outcome"]) == (0, "completed"), s["stop_reason"]
     # Real time: a few cycles may go without a sample (a late SYNC, a dropped TPDO).
