@@ -315,8 +315,10 @@ run:
 
 zenoh:                       # telemetry: vfc/<arm>/telemetry, status, events; cmd/stop (docs/telemetry.md)
   enabled: true
-  listen: ["tcp/127.0.0.1:7447"]   # the service listens here; monitor/record/stop connect here
-  connect: []                # or connect to a router; loopback endpoints only on this machine
+  listen: ["tcp/127.0.0.1:7448"]   # the service listens here; monitor/record/stop connect here
+                             # (not 7447: a Zenoh router's port, zenohd's and rmw_zenohd's)
+  connect: []                # or join a router, e.g. ROS 2's rmw_zenohd: ["tcp/127.0.0.1:7447"]
+                             # (docs/telemetry.md); loopback endpoints only on this machine
   key_prefix: vfc
   batch_cycles: 40           # samples per telemetry message: 10 messages/s at 400 Hz
   queue_batches: 64          # messages waiting to be sent, beyond which the oldest are dropped

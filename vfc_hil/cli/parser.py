@@ -53,7 +53,7 @@ def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
         "--zenoh-listen",
         metavar="ENDPOINT",
         action="append",
-        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; replaces "
+        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7448 (repeatable; replaces "
         "zenoh.listen)",
     )
     p.add_argument(
@@ -158,7 +158,7 @@ def parser() -> argparse.ArgumentParser:
         # A subscriber reads only the arm's name and the zenoh section of the configuration.
         add_config_arguments(
             sp,
-            default="the defaults alone: the arm cicese, tcp/127.0.0.1:7447",
+            default="the defaults alone: the arm cicese, tcp/127.0.0.1:7448",
             set_example="--set arm.name=bench --set zenoh.key_prefix=lab",
         )
         _add_zenoh_args(sp)
@@ -338,7 +338,7 @@ def _add_view_parser(sub: Any) -> None:
     )
     add_config_arguments(
         view,
-        default="the defaults alone: the arm cicese, tcp/127.0.0.1:7447, port 8047",
+        default="the defaults alone: the arm cicese, tcp/127.0.0.1:7448, port 8047",
         set_example="--set arm.name=bench --set view.display_rate_hz=100",
     )
     _add_zenoh_args(view)
