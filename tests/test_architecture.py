@@ -27,6 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "vfc_hil.errors",
         "vfc_hil.loopback",
         "vfc_hil.registry",
+        "vfc_hil.rosnames",
     ),
     # pure: maths, and the protocols' values to bytes (no bus, no clock)
     (

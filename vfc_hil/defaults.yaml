@@ -325,6 +325,16 @@ zenoh:                       # telemetry: vfc/<arm>/telemetry, status, events; c
                              # (counted); kept while nothing subscribes, for the first subscriber
   status_interval_s: 0.25
   shared_memory: false       # zenoh's shared memory transport (files in /dev/shm)
+  ros2:                      # live ROS 2 topics on the same session, as rmw_zenoh carries them
+                             # (docs/ros2.md): `ros2 topic echo` on an rmw_zenoh machine hears them
+    enabled: false
+    domain_id: 0             # ROS_DOMAIN_ID of the ROS 2 side
+    namespace: /             # the node's namespace; relative topics are under it
+    node_name: vfc_hil       # the node `ros2 node list` shows
+    joint_states_topic: joint_states   # sensor_msgs/msg/JointState, one per sample
+    diagnostics_topic: /diagnostics    # diagnostic_msgs/msg/DiagnosticArray, one per status
+    type_hash: true          # the types' RIHS01 hash in the key expressions (ROS 2 Jazzy and
+                             # later); false: TypeHashNotSupported, as rmw_zenoh on Humble writes
 
 view:                        # `vfc-hil view`: the live web page of a running arm (docs/view.md)
   host: 127.0.0.1            # loopback only: the page has no login and its button stops the arm

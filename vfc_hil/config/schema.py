@@ -223,6 +223,44 @@ def _loopback_endpoints(v: tuple[str, ...]) -> str | None:
     return None
 
 
+MAX_ROS_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID ROS 2 documents (its DDS port mapping's)
+
+
+def _ros_domain(v: int) -> str | None:
+    return None if 0 <= v <= MAX_ROS_DOMAIN_ID else f"must be 0..{MAX_ROS_DOMAIN_ID}"
+
+
+def _ros_node_name(v: str) -> str | None:
+    from ..rosnames import node_name_problem
+
+    return node_name_problem(v)
+
+
+def _ros_namespace(v: str) -> str | None:
+    from ..rosnames import namespace_problem
+
+    return namespace_problem(v)
+
+
+def _ros_topic(v: str) -> str | None:
+    from ..rosnames import topic_problem
+
+    return topic_problem(v)
+
+
+@dataclass(frozen=True)
+class Ros2Config:
+    """`zenoh.ros2`: the live ROS 2 topics, as rmw_zenoh carries them (docs/ros2.md)."""
+
+    enabled: bool
+    domain_id: int = field(metadata=checks(_ros_domain))
+    namespace: str = field(metadata=checks(_ros_namespace))
+    node_name: str = field(metadata=checks(_ros_node_name))
+    joint_states_topic: str = field(metadata=checks(_ros_topic))
+    diagnostics_topic: str = field(metadata=checks(_ros_topic))
+    type_hash: bool  # false: rmw_zenoh on Humble's key expressions, whose types have no hash
+
+
 @dataclass(frozen=True)
 class ZenohConfig:
     enabled: bool
@@ -233,6 +271,7 @@ class ZenohConfig:
     queue_batches: int = field(metadata=checks(positive))
     status_interval_s: float = field(metadata=checks(positive))
     shared_memory: bool
+    ros2: Ros2Config
 
 
 def _loopback_host(v: str) -> str | None:

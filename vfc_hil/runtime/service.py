@@ -84,7 +84,8 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
             f"{exc} (another vfc-hil running? use --zenoh-listen, or --set zenoh.enabled=false)"
         ) from None
     try:
-        settings = ZenohSettings(**dataclasses.asdict(z))
+        fields = {f.name for f in dataclasses.fields(ZenohSettings)}
+        settings = ZenohSettings(**{k: v for k, v in vars(z).items() if k in fields})
         publisher = TelemetryPublisher(
             session, Keys(z.key_prefix, cfg.arm.name), settings, history=events
         )
