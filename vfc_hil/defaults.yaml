@@ -315,6 +315,8 @@ run:
 
 zenoh:                       # telemetry: vfc/<arm>/telemetry, status, events; cmd/stop (docs/telemetry.md)
   enabled: true
+  mode: peer                 # client: join the Zenoh router at `connect` (ROS 2's rmw_zenohd,
+                             # docs/ros2.md), listen nowhere: subscribers connect to the router
   listen: ["tcp/127.0.0.1:7448"]   # the service listens here; monitor/record/stop connect here
                              # (not 7447: a Zenoh router's port, zenohd's and rmw_zenohd's)
   connect: []                # or join a router, e.g. ROS 2's rmw_zenohd: ["tcp/127.0.0.1:7447"]

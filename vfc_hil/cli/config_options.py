@@ -27,8 +27,9 @@ def config_of(args: argparse.Namespace, extra: Sequence[Override] = ()) -> Confi
 
 def subscriber_endpoints(args: argparse.Namespace, cfg: Config) -> tuple[list[str], list[str]]:
     """(listen, connect) of a subscriber: it connects to where the service listens, unless
-    told otherwise."""
+    told otherwise; to the router, when the service is a client of one (zenoh.mode)."""
     z = cfg.zenoh
-    connect = list(z.connect) if args.zenoh_connect is not None or not z.listen else list(z.listen)
+    told = args.zenoh_connect is not None or not z.listen or z.mode == "client"
+    connect = list(z.connect) if told else list(z.listen)
     listen = list(z.listen) if args.zenoh_listen is not None else []
     return listen, connect

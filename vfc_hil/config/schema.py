@@ -264,6 +264,7 @@ class Ros2Config:
 @dataclass(frozen=True)
 class ZenohConfig:
     enabled: bool
+    mode: Literal["peer", "client"]  # client: of the router at `connect`, listening nowhere
     listen: tuple[str, ...] = field(metadata=checks(_loopback_endpoints))
     connect: tuple[str, ...] = field(metadata=checks(_loopback_endpoints))
     key_prefix: str

@@ -78,11 +78,14 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
 
     z = cfg.zenoh
     try:
-        session = open_session(z.listen, z.connect, z.shared_memory)
+        session = open_session(z.listen, z.connect, z.shared_memory, z.mode)
     except TelemetryError as exc:
-        raise TelemetryUnavailable(
-            f"{exc} (another vfc-hil running? use --zenoh-listen, or --set zenoh.enabled=false)"
-        ) from None
+        hint = (
+            "is the router running there? or --set zenoh.enabled=false"
+            if z.mode == "client"
+            else "another vfc-hil running? use --zenoh-listen, or --set zenoh.enabled=false"
+        )
+        raise TelemetryUnavailable(f"{exc} ({hint})") from None
     try:
         fields = {f.name for f in dataclasses.fields(ZenohSettings)}
         settings = ZenohSettings(**{k: v for k, v in vars(z).items() if k in fields})

@@ -2,7 +2,10 @@
 
 Zenoh's defaults are unsafe on this machine (they listen on every interface and scout by
 multicast), so every session is opened here: peer mode, multicast scouting and gossip off, the
-given loopback TCP endpoints and nothing else, shared memory only when asked for.
+given loopback TCP endpoints and nothing else, shared memory only when asked for. The service
+may instead be a client of a Zenoh router (zenoh.mode): with gossip off, a router carries
+nothing between its peers that are not linked to each other, but everything to and from its
+clients, so that is how the service joins one (a ROS 2 machine's rmw_zenohd, docs/ros2.md).
 """
 
 from __future__ import annotations
@@ -30,6 +33,10 @@ __all__ = [
 ]
 
 
+PEER, CLIENT = "peer", "client"
+MODES = (PEER, CLIENT)
+
+
 class TelemetryError(UsageError):
     """Zenoh could not be set up as asked; the message is one line for the user."""
 
@@ -46,6 +53,7 @@ class ZenohSettings:
     queue_batches: int  # messages waiting to be sent; beyond, the oldest is dropped
     status_interval_s: float
     shared_memory: bool
+    mode: str = PEER  # or CLIENT, of the router at `connect`
 
 
 _RUST_LOCATION = re.compile(r"\s+at\s+\S+\.rs:\d+\.?")
@@ -59,18 +67,28 @@ def _one_line(exc: BaseException) -> str:
 
 
 def session_config(
-    listen: Sequence[str], connect: Sequence[str], shared_memory: bool = False
+    listen: Sequence[str], connect: Sequence[str], shared_memory: bool = False, mode: str = PEER
 ) -> zenoh.Config:
-    """The configuration `open_session` uses; TelemetryError for a refused endpoint."""
+    """The configuration `open_session` uses; TelemetryError for a refused endpoint. A client
+    listens nowhere: a session linked to it directly would hear nothing of it."""
     listen, connect = list(listen), list(connect)
     for ep in (*listen, *connect):
         problem = check_endpoint(ep)
         if problem is not None:
             raise TelemetryError(problem)
+    if mode not in MODES:
+        raise TelemetryError(f"zenoh mode {mode!r} is not one of {', '.join(MODES)}")
+    if mode == CLIENT:
+        if not connect:
+            raise TelemetryError(
+                "zenoh.mode client joins a Zenoh router: give its endpoint in zenoh.connect "
+                "(rmw_zenohd's: tcp/127.0.0.1:7447)"
+            )
+        listen = []
     if not listen and not connect:
         raise TelemetryError("zenoh: no endpoint to listen on or connect to")
     settings: dict[str, Any] = {
-        "mode": "peer",
+        "mode": mode,
         "scouting/multicast/enabled": False,
         "scouting/gossip/enabled": False,
         "listen/endpoints": listen,  # explicit, even empty: the default listens on every address
@@ -93,14 +111,17 @@ def session_config(
 
 
 def open_session(
-    listen: Sequence[str], connect: Sequence[str], shared_memory: bool = False
+    listen: Sequence[str], connect: Sequence[str], shared_memory: bool = False, mode: str = PEER
 ) -> zenoh.Session:
-    """A peer session on exactly these endpoints; TelemetryError if refused (address in use)."""
-    config = session_config(listen, connect, shared_memory)
+    """A session on exactly these endpoints, a peer unless `mode` says client; TelemetryError if
+    refused (an address in use; a client's router not there)."""
+    config = session_config(listen, connect, shared_memory, mode)
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:
-        where = ", ".join([*(f"listen {e}" for e in listen), *(f"connect {e}" for e in connect)])
+        listening = listen if mode == PEER else []
+        where = ", ".join([*(f"listen {e}" for e in listening),
+                           *(f"connect {e}" for e in connect)])  # fmt: skip
         raise TelemetryError(f"cannot open zenoh session ({where}): {_one_line(exc)}") from None
 
 
