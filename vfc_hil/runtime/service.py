@@ -69,11 +69,13 @@ class TelemetryUnavailable(UsageError):
 @contextlib.contextmanager
 def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
     """The publisher of vfc/<arm>/..., open for the whole run, or None when switched off; it
-    hands `events` every event it is given."""
+    hands `events` every event it is given, and the samples and statuses to the live ROS 2
+    topics when `zenoh.ros2` has them."""
     if not cfg.zenoh.enabled:
         yield None
         return
     from ..telemetry.publisher import TelemetryPublisher
+    from ..telemetry.ros2 import Ros2Topics
     from ..telemetry.session import Keys, TelemetryError, ZenohSettings, close_quietly, open_session
 
     z = cfg.zenoh
@@ -86,12 +88,13 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
             else "another vfc-hil running? use --zenoh-listen, or --set zenoh.enabled=false"
         )
         raise TelemetryUnavailable(f"{exc} ({hint})") from None
+    ros2 = None
     try:
         fields = {f.name for f in dataclasses.fields(ZenohSettings)}
         settings = ZenohSettings(**{k: v for k, v in vars(z).items() if k in fields})
-        publisher = TelemetryPublisher(
-            session, Keys(z.key_prefix, cfg.arm.name), settings, history=events
-        )
+        keys = Keys(z.key_prefix, cfg.arm.name)
+        ros2 = Ros2Topics(session, z.ros2) if z.ros2.enabled else None
+        publisher = TelemetryPublisher(session, keys, settings, history=events, ros2=ros2)
         publisher.update_status(state="starting", controller=cfg.controller.kind)
         publisher.start()
         try:
@@ -99,6 +102,8 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
         finally:
             publisher.close()
     finally:
+        if ros2 is not None:
+            ros2.close()
         close_quietly(session)
 
 

@@ -12,6 +12,10 @@ batches (`unheard` counts what it drops meanwhile) and the first subscriber to m
 A recorder started with the service connects a few hundred milliseconds after it listens, often
 after the first batches: sent to nobody, those were lost with nothing to say so.
 
+With live ROS 2 topics (`ros2`, vfc_hil.telemetry.ros2), every batch is also handed to a queue of
+their own, as bounded, which the same thread empties into them whether or not anything
+subscribes to the telemetry; each status goes to them too, the last one included.
+
 The status goes with congestion control DROP while the run lasts (a stuck subscriber must not
 hold the thread up), but the last one, which close() sends, with BLOCK: it is what a page or a
 recorder keeps of the run once the service is gone (its outcome, the drives after the stop).
@@ -33,6 +37,7 @@ from typing import Any, Protocol, TypeVar
 import zenoh
 
 from .events import EventLog
+from .ros2 import Ros2Topics
 from .schema import (
     FIELD_INDEX,
     MAX_SAMPLES,
@@ -124,10 +129,13 @@ class TelemetryPublisher:
         event_queue: int = EVENT_QUEUE,
         close_timeout_s: float = CLOSE_TIMEOUT_S,
         history: EventLog | None = None,
+        ros2: Ros2Topics | None = None,
     ) -> None:
         """`history`: the run's events (events.jsonl's), where every event is kept as it is
         queued, in the caller's thread; a get on `keys.events` is answered from it, so that a
-        subscriber that comes late has what was said before it. None: a log of its own."""
+        subscriber that comes late has what was said before it. None: a log of its own.
+        `ros2`: the live ROS 2 topics the samples and statuses also go to (the caller closes
+        them, after this publisher)."""
         if not 1 <= settings.batch_cycles <= MAX_SAMPLES:
             raise ValueError(f"batch_cycles must be 1..{MAX_SAMPLES}, got {settings.batch_cycles}")
         if settings.queue_batches < 1:
@@ -150,6 +158,9 @@ class TelemetryPublisher:
         self._unheard = 0  # samples dropped from the queue while it was kept for no subscriber
         self._queue_limit = settings.queue_batches
         self._queue: deque[Batch] = deque(maxlen=settings.queue_batches)
+        self._ros2 = ros2
+        self._ros_queue: deque[Batch] = deque(maxlen=settings.queue_batches)
+        self._ros_dropped = 0  # samples the ROS 2 topics' queue dropped, full
         self._status_fields: dict[str, Any] = {"state": "starting"}
         self._closed = False
         # Publisher thread (consumer) only writes these:
@@ -265,6 +276,16 @@ class TelemetryPublisher:
                 else:
                     self._dropped += len(oldest)
         queue.append((seq, batch))
+        if self._ros2 is not None:
+            ros = self._ros_queue
+            if len(ros) >= self._queue_limit:  # as above: the thread may have taken it first
+                try:
+                    _, oldest = ros.popleft()
+                except IndexError:
+                    pass
+                else:
+                    self._ros_dropped += len(oldest)
+            ros.append((seq, batch))
         # No self._wake.set(): waking a waiting thread is a futex call on the loop's thread,
         # dearer than the batch; the publisher's thread finds the batch within POLL_S.
 
@@ -347,8 +368,9 @@ class TelemetryPublisher:
     @property
     def stats(self) -> dict[str, Any]:
         """Counts so far: samples offered, published, dropped (while sending) and unheard
-        (dropped while no subscriber was there to send to); messages; events."""
-        return {
+        (dropped while no subscriber was there to send to); messages; events; with ROS 2 topics,
+        theirs (`ros2`: messages sent, not made for want of a subscriber, dropped)."""
+        stats: dict[str, Any] = {
             "offered": self._seq + len(self._batch),
             "published": self._published,
             "dropped": self._dropped + self._lost,
@@ -359,6 +381,9 @@ class TelemetryPublisher:
             "status_messages": self._statuses,
             "send_errors": self._send_errors,
         }
+        if self._ros2 is not None:
+            stats["ros2"] = {**self._ros2.stats, "dropped": self._ros_dropped}
+        return stats
 
     # --- the publisher thread ------------------------------------------------------------
     def start(self) -> None:
@@ -376,6 +401,7 @@ class TelemetryPublisher:
             while not self._stopping.is_set():
                 with self._send_lock:
                     self._send_batches()
+                    self._send_ros()
                     self._send_events()
                     now = time.monotonic()
                     if now >= next_status:
@@ -413,6 +439,19 @@ class TelemetryPublisher:
             self._last_row = rows[-1]
             if len(self._lateness) < LATENESS_WINDOW:
                 self._lateness.extend(map(_LATENESS, rows))
+
+    def _send_ros(self, deadline: float | None = None) -> None:
+        """The queued batches to the ROS 2 topics, in order."""
+        ros2 = self._ros2
+        if ros2 is None:
+            return
+        queue = self._ros_queue
+        while deadline is None or time.monotonic() < deadline:
+            try:
+                seq, rows = queue.popleft()
+            except IndexError:
+                return
+            ros2.joint_states(seq, rows)
 
     def _send_events(self, deadline: float | None = None) -> None:
         events = self._events
@@ -454,6 +493,8 @@ class TelemetryPublisher:
         status = self.status_message()
         self._lateness = []
         publisher = self._pub_last_status if last else self._pub_status
+        if self._ros2 is not None:
+            self._ros2.diagnostics(status)
         try:
             publisher.put(encode_json(status))
         except zenoh.ZError:
@@ -479,6 +520,7 @@ class TelemetryPublisher:
         if self._send_lock.acquire(timeout=max(0.0, deadline - time.monotonic())):
             try:
                 self._send_batches(deadline, hold=False)  # the end: what is kept goes now
+                self._send_ros(deadline)
                 self._send_events(deadline)
                 self._send_status(last=True)
             finally:
