@@ -31,7 +31,9 @@ from rosbags.typesys import Stores, get_typestore
 from tests.test_run_telemetry import config, start_run
 from tests.test_telemetry import free_port
 from vfc_hil.cli.config_options import subscriber_endpoints
+from vfc_hil.cli.main import main
 from vfc_hil.config import ConfigError, load_config
+from vfc_hil.exitcodes import EXIT_USAGE
 from vfc_hil.rosnames import fully_qualified
 from vfc_hil.rundir.samples import read_samples
 from vfc_hil.telemetry import rmw
@@ -167,6 +169,22 @@ def test_subscribers_of_a_client_service_connect_to_its_router() -> None:
     assert subscriber_endpoints(args, peer) == ([], ["tcp/127.0.0.1:7448"])
     client = load_config(None, ["zenoh.mode=client", f"zenoh.connect=['{router}']"])
     assert subscriber_endpoints(args, client) == ([], [router])
+
+
+def test_a_client_without_its_router_is_one_line_and_no_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)  # a default run directory would appear under ./runs
+    nobody = f"tcp/127.0.0.1:{free_port()}"
+    argv = ["run", "--lockstep", "--set", "zenoh.mode=client", "--zenoh-connect", nobody,
+            "--set", "zenoh.ros2.enabled=true"]  # fmt: skip
+    assert main(argv) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert err.splitlines() == [
+        f"vfc-hil: error: cannot open zenoh session (connect {nobody}): Unable to connect to any "
+        f"of [Single({nobody})]! (is the router running there? or --set zenoh.enabled=false)"
+    ]
+    assert not (tmp_path / "runs").exists()
 
 
 # --- a run --------------------------------------------------------------------------------
