@@ -12,6 +12,7 @@ from typing import Any, Final, Literal, NewType, TypeVar, get_args
 
 from ..control.arm import ArmParams
 from ..control.model import Mat2
+from ..rosnames import namespace_problem, node_name_problem, topic_problem
 from .constraints import (
     below_one,
     checks,
@@ -230,34 +231,16 @@ def _ros_domain(v: int) -> str | None:
     return None if 0 <= v <= MAX_ROS_DOMAIN_ID else f"must be 0..{MAX_ROS_DOMAIN_ID}"
 
 
-def _ros_node_name(v: str) -> str | None:
-    from ..rosnames import node_name_problem
-
-    return node_name_problem(v)
-
-
-def _ros_namespace(v: str) -> str | None:
-    from ..rosnames import namespace_problem
-
-    return namespace_problem(v)
-
-
-def _ros_topic(v: str) -> str | None:
-    from ..rosnames import topic_problem
-
-    return topic_problem(v)
-
-
 @dataclass(frozen=True)
 class Ros2Config:
     """`zenoh.ros2`: the live ROS 2 topics, as rmw_zenoh carries them (docs/ros2.md)."""
 
     enabled: bool
     domain_id: int = field(metadata=checks(_ros_domain))
-    namespace: str = field(metadata=checks(_ros_namespace))
-    node_name: str = field(metadata=checks(_ros_node_name))
-    joint_states_topic: str = field(metadata=checks(_ros_topic))
-    diagnostics_topic: str = field(metadata=checks(_ros_topic))
+    namespace: str = field(metadata=checks(namespace_problem))
+    node_name: str = field(metadata=checks(node_name_problem))
+    joint_states_topic: str = field(metadata=checks(topic_problem))
+    diagnostics_topic: str = field(metadata=checks(topic_problem))
     type_hash: bool  # false: rmw_zenoh on Humble's key expressions, whose types have no hash
 
 
