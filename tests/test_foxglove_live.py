@@ -29,7 +29,6 @@ from vfc_hil.cli.main import main
 from vfc_hil.config import Config, ConfigError, load_config
 from vfc_hil.rundir import mcap as mx
 from vfc_hil.rundir.samples import read_samples
-from vfc_hil.telemetry import rosmsgs
 from vfc_hil.telemetry.schema import (
     EVENT_SCHEMA,
     STATUS_SCHEMA,
@@ -221,7 +220,7 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
     assert _alive_threads() == threads_before
 
     # The channels are the MCAP file's: names, schemas and encodings.
-    ros = rosmsgs.RosMessages()
+    ros = mx.RosMessages()
     described = {
         topic: (c["encoding"], c["schemaName"], c["schemaEncoding"])
         for topic, c in got.channels.items()
@@ -234,7 +233,7 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
         fl.EVENTS_TOPIC: ("json", "vfc_hil.Event", "jsonschema"),
     }
     schema = {topic: c["schema"] for topic, c in got.channels.items()}
-    assert schema[mx.JOINT_STATES_TOPIC] == ros.msgdef(rosmsgs.JOINT_STATE_TYPE).decode()
+    assert schema[mx.JOINT_STATES_TOPIC] == ros.msgdef(mx.JOINT_STATE_TYPE).decode()
     assert json.loads(schema[mx.SAMPLE_TOPIC]) == mx.sample_schema()
     assert got.server_info["name"] == f"vfc-hil {keys.base}"
 
@@ -254,12 +253,12 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
         row = rows[index[sample["cycle"]]]
         assert sample == row
         assert samples[log_time] == mx.json_bytes(row)
-        js: Any = STORE.deserialize_cdr(data, rosmsgs.JOINT_STATE_TYPE)
+        js: Any = STORE.deserialize_cdr(data, mx.JOINT_STATE_TYPE)
         assert js.name == ["joint1", "joint2"]
         assert js.position.tolist() == [row["q1"], row["q2"]]
         assert js.velocity.tolist() == [row["qd1"], row["qd2"]]
         assert js.effort.tolist() == [row["tau1"], row["tau2"]]
-        assert js.header.stamp.sec * rosmsgs.NS_PER_S + js.header.stamp.nanosec == log_time
+        assert js.header.stamp.sec * mx.NS_PER_S + js.header.stamp.nanosec == log_time
         assert data == mx.joint_state(ros, log_time, row)
         offsets.add(log_time - mx.time_ns(row["t"]))
     # One time base: the run laid on the wall clock where the bridge heard its first sample.
@@ -284,8 +283,8 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
     assert diagnostics
     running_seen = False
     for t, data in diagnostics:
-        diag: Any = STORE.deserialize_cdr(data, rosmsgs.DIAGNOSTIC_ARRAY_TYPE)
-        assert diag.header.stamp.sec * rosmsgs.NS_PER_S + diag.header.stamp.nanosec == t
+        diag: Any = STORE.deserialize_cdr(data, mx.DIAGNOSTIC_ARRAY_TYPE)
+        assert diag.header.stamp.sec * mx.NS_PER_S + diag.header.stamp.nanosec == t
         decoded = [(int(s.level), s.name, s.message, s.hardware_id,
                     [(v.key, v.value) for v in s.values]) for s in diag.status]  # fmt: skip
         options = [
@@ -388,15 +387,15 @@ class FakeWall:
 
 
 def test_the_clock_lays_each_run_on_the_wall_clock_at_its_first_sample() -> None:
-    wall = FakeWall(1_000 * rosmsgs.NS_PER_S)
+    wall = FakeWall(1_000 * mx.NS_PER_S)
     clock = fl.LiveClock(wall)
     assert clock.other(None) == wall.ns  # before any sample: the wall clock
-    assert clock.sample(0.5, 200) == 1_000 * rosmsgs.NS_PER_S
-    wall.ns += 7 * rosmsgs.NS_PER_S  # the clock does not follow the wall within a run
-    assert clock.sample(0.5025, 201) == 1_000 * rosmsgs.NS_PER_S + 2_500_000
+    assert clock.sample(0.5, 200) == 1_000 * mx.NS_PER_S
+    wall.ns += 7 * mx.NS_PER_S  # the clock does not follow the wall within a run
+    assert clock.sample(0.5025, 201) == 1_000 * mx.NS_PER_S + 2_500_000
     assert clock.other(0.25) == 999_750_000_000  # a status's t, on the same base
-    assert clock.other(None) == 1_000 * rosmsgs.NS_PER_S + 2_500_000  # the latest time given
-    assert clock.sample(0.0, 0) == 1_007 * rosmsgs.NS_PER_S  # a lower cycle: a new run, anchored
+    assert clock.other(None) == 1_000 * mx.NS_PER_S + 2_500_000  # the latest time given
+    assert clock.sample(0.0, 0) == 1_007 * mx.NS_PER_S  # a lower cycle: a new run, anchored
 
 
 def _status(state: str, drives: Any) -> bytes:
@@ -405,7 +404,7 @@ def _status(state: str, drives: Any) -> bytes:
 
 @pytest.mark.parametrize(("state", "level"), [("running", 0), ("completed", 0), ("stopped", 2)])
 def test_a_status_and_its_drives_as_diagnostics(state: str, level: int) -> None:
-    clock = fl.LiveClock(FakeWall(5 * rosmsgs.NS_PER_S))
+    clock = fl.LiveClock(FakeWall(5 * mx.NS_PER_S))
     clock.sample(0.5, 200)  # the run's time base: t = 1 s is 5.5 s
     tr = fl.Translator(clock)
     drives = [{"node": 1, "state": "operation enabled", "word": 1591},
@@ -414,7 +413,7 @@ def test_a_status_and_its_drives_as_diagnostics(state: str, level: int) -> None:
     status, diag = tr.status(data, lambda topic: True)
     assert (status.topic, status.data, status.log_time) == (fl.STATUS_TOPIC, data, 5_500_000_000)
     assert (diag.topic, diag.log_time) == (mx.DIAGNOSTICS_TOPIC, 5_500_000_000)
-    arr: Any = STORE.deserialize_cdr(diag.data, rosmsgs.DIAGNOSTIC_ARRAY_TYPE)
+    arr: Any = STORE.deserialize_cdr(diag.data, mx.DIAGNOSTIC_ARRAY_TYPE)
     assert [(s.level, s.name, s.message, s.hardware_id, [(v.key, v.value) for v in s.values])
             for s in arr.status] == [
         (level, "drive 1", "operation enabled", "1", [("word", "1591")]),

@@ -37,7 +37,7 @@ from vfc_hil.exitcodes import EXIT_USAGE
 from vfc_hil.rosnames import fully_qualified
 from vfc_hil.rundir.samples import read_samples
 from vfc_hil.telemetry import rmw
-from vfc_hil.telemetry.rosmsgs import RosMessages, dds_type_name
+from vfc_hil.telemetry.ros2 import type_hash
 from vfc_hil.telemetry.schema import STATUS_SCHEMA, decode_json
 from vfc_hil.telemetry.session import (
     Keys,
@@ -81,11 +81,10 @@ def gid_of(token: str) -> bytes:
 
 # --- the pure parts ---------------------------------------------------------------------------
 def test_the_type_hashes_are_those_ros2_publishes() -> None:
-    ros = RosMessages()
-    assert ros.type_hash("sensor_msgs/msg/JointState") == JOINT_STATE_HASH
-    assert ros.type_hash("diagnostic_msgs/msg/DiagnosticArray") == DIAGNOSTIC_ARRAY_HASH
-    assert dds_type_name("sensor_msgs/msg/JointState") == JOINT_STATE_DDS
-    assert dds_type_name("diagnostic_msgs/msg/DiagnosticArray") == DIAGNOSTIC_ARRAY_DDS
+    assert type_hash("sensor_msgs/msg/JointState") == JOINT_STATE_HASH
+    assert type_hash("diagnostic_msgs/msg/DiagnosticArray") == DIAGNOSTIC_ARRAY_HASH
+    assert rmw.dds_type_name("sensor_msgs/msg/JointState") == JOINT_STATE_DDS
+    assert rmw.dds_type_name("diagnostic_msgs/msg/DiagnosticArray") == DIAGNOSTIC_ARRAY_DDS
 
 
 def test_the_gid_is_xxh3_128_low_half_first() -> None:

@@ -1,8 +1,8 @@
 """One MCAP file from a run directory, for the tools of the field (Foxglove, Lichtblick, rosbag2).
 
 The joint states and the drives' states are ROS 2 messages in CDR (`sensor_msgs/msg/JointState`,
-`diagnostic_msgs/msg/DiagnosticArray`), built as the live topics build them
-(vfc_hil.telemetry.rosmsgs: rosbags' definitions and serialisation); the full
+`diagnostic_msgs/msg/DiagnosticArray`), their definitions and serialisation rosbags' (the
+humble type store: both messages are the same in every ROS 2 distribution since); the full
 sample and the run's outcome are JSON under JSON Schemas of our own, which Foxglove reads.
 
 Times: every message's log and publish time, and a JointState's header.stamp, is the sample's
@@ -30,19 +30,18 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from mcap.writer import Writer
+from rosbags.typesys import Stores, get_typestore
 
 from ..config import ConfigError, load_config
 from ..drives.framedesc import FrameContext, describe_frame
 from ..errors import UsageError
-from ..telemetry.rosmsgs import DIAGNOSTIC_ARRAY_TYPE, JOINT_STATE_TYPE, NS_PER_S, RosMessages
-from ..telemetry.rosmsgs import TYPESTORE as TYPESTORE  # the type store, for its readers
 from ..telemetry.schema import EVENT_KINDS, EVENT_SCHEMA, encode_json
 from .canlog import LOCKSTEP, cycle_starts, media_type, read_can_log, run_times
 from .events import read_events_from
@@ -57,7 +56,12 @@ from .layout import (
 from .samples import COLUMNS, LogReadError, read_samples
 from .samples import FILENAME as SAMPLES_FILENAME
 
+TYPESTORE = Stores.ROS2_HUMBLE
+NS_PER_S = 1_000_000_000
+
 JOINT_STATES_TOPIC = "/joint_states"
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+JOINT_NAMES = ("joint1", "joint2")
 SAMPLE_TOPIC = "/vfc/sample"
 SAMPLE_SCHEMA = "vfc_hil.Sample"
 EVENTS_TOPIC = "/vfc/events"
@@ -67,6 +71,15 @@ CAN_SCHEMA = "vfc_hil.CanFrame"
 SUMMARY_TOPIC = "/vfc/summary"
 SUMMARY_SCHEMA = "vfc_hil.Summary"
 DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+DIAGNOSTIC_STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+KEY_VALUE_TYPE = "diagnostic_msgs/msg/KeyValue"
+TIME_TYPE = "builtin_interfaces/msg/Time"
+HEADER_TYPE = "std_msgs/msg/Header"
+FRAME_ID = ""  # joint space: no tf frame
+DRIVE_NAME = "drive {node}"
+LEVEL_OK = 0  # diagnostic_msgs/DiagnosticStatus.OK
+LEVEL_ERROR = 2  # diagnostic_msgs/DiagnosticStatus.ERROR
 COMPLETED = "completed"  # the outcome whose drives are OK
 SUMMARY_DRIVE_KEYS = ("protocol", "word", "answered_stop")  # of summary.json's drives
 ROS2MSG, CDR, JSONSCHEMA, JSON = "ros2msg", "cdr", "jsonschema", "json"
@@ -249,6 +262,11 @@ def json_bytes(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":")).encode("utf-8")
 
 
+def _text(value: Any) -> str:
+    """A diagnostic value: a string as it is, anything else as JSON (null, true, 592)."""
+    return value if isinstance(value, str) else json.dumps(value)
+
+
 def _read_document(run_dir: Path) -> tuple[str, dict[str, Any]] | None:
     """summary.json, else recording.json: the run's outcome, as (file name, content)."""
     for name in (SUMMARY_FILENAME, RECORDING_FILENAME):
@@ -262,6 +280,60 @@ def _read_document(run_dir: Path) -> tuple[str, dict[str, Any]] | None:
         if isinstance(doc, dict):
             return name, doc
     return None
+
+
+class RosMessages:
+    """The ROS 2 messages we write, built and serialised with the rosbags type store; the file's
+    and the live bridge's (vfc_hil.view.foxglove), so that both carry the same bytes."""
+
+    def __init__(self) -> None:
+        self.store = get_typestore(TYPESTORE)
+        self.types = self.store.types
+
+    def msgdef(self, typename: str) -> bytes:
+        return self.store.generate_msgdef(typename, ros_version=2)[0].encode("utf-8")
+
+    def header(self, ns: int) -> Any:
+        sec, nanosec = divmod(ns, NS_PER_S)
+        stamp = self.types[TIME_TYPE](sec=sec, nanosec=nanosec)
+        return self.types[HEADER_TYPE](stamp=stamp, frame_id=FRAME_ID)
+
+    def cdr(self, msg: Any, typename: str) -> bytes:
+        return bytes(self.store.serialize_cdr(msg, typename))
+
+    def joint_state(self, ns: int, q: list[float], qd: list[float], tau: list[float]) -> bytes:
+        msg = self.types[JOINT_STATE_TYPE](
+            header=self.header(ns),
+            name=list(JOINT_NAMES),
+            position=np.array(q, dtype=np.float64),
+            velocity=np.array(qd, dtype=np.float64),
+            effort=np.array(tau, dtype=np.float64),
+        )
+        return self.cdr(msg, JOINT_STATE_TYPE)
+
+    def diagnostics(
+        self,
+        ns: int,
+        drives: Mapping[str, Any],
+        ok: bool,
+        keys: Sequence[str] = SUMMARY_DRIVE_KEYS,
+    ) -> bytes:
+        """A status `drive N` per drive (node -> its dict), its message the state's name and its
+        values those of `keys`, OK or ERROR for all."""
+        kv = self.types[KEY_VALUE_TYPE]
+        status = [
+            self.types[DIAGNOSTIC_STATUS_TYPE](
+                level=np.uint8(LEVEL_OK if ok else LEVEL_ERROR),
+                name=DRIVE_NAME.format(node=node),
+                message=str(d.get("state") or "unknown"),
+                hardware_id=str(node),
+                values=[kv(key=key, value=_text(d.get(key))) for key in keys],
+            )
+            for node, d in drives.items()
+            if isinstance(d, dict)
+        ]
+        msg = self.types[DIAGNOSTIC_ARRAY_TYPE](header=self.header(ns), status=status)
+        return self.cdr(msg, DIAGNOSTIC_ARRAY_TYPE)
 
 
 def _write(stream: Any, run_dir: Path, samples: dict[str, npt.NDArray[np.float64]]) -> None:
@@ -308,7 +380,7 @@ def _write(stream: Any, run_dir: Path, samples: dict[str, npt.NDArray[np.float64
                 DIAGNOSTIC_ARRAY_TYPE, ROS2MSG, ros.msgdef(DIAGNOSTIC_ARRAY_TYPE)
             )
             diag = w.register_channel(DIAGNOSTICS_TOPIC, CDR, diag_schema)
-            data = ros.diagnostics(end_ns, drives, outcome == COMPLETED, SUMMARY_DRIVE_KEYS)
+            data = ros.diagnostics(end_ns, drives, ok=outcome == COMPLETED)
             w.add_message(diag, log_time=end_ns, publish_time=end_ns, data=data)
     metadata = {"time_base": "run-relative: t = 0 s at the Unix epoch"}
     metadata["can_frames"], can_path = _write_can(w, run_dir, doc, samples, end_ns)

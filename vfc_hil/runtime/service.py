@@ -74,6 +74,7 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
     if not cfg.zenoh.enabled:
         yield None
         return
+    from ..rundir.mcap import RosMessages
     from ..telemetry.publisher import TelemetryPublisher
     from ..telemetry.ros2 import Ros2Topics
     from ..telemetry.session import Keys, TelemetryError, ZenohSettings, close_quietly, open_session
@@ -93,7 +94,7 @@ def _telemetry(cfg: Config, events: EventLog) -> Iterator[Any]:
         fields = {f.name for f in dataclasses.fields(ZenohSettings)}
         settings = ZenohSettings(**{k: v for k, v in vars(z).items() if k in fields})
         keys = Keys(z.key_prefix, cfg.arm.name)
-        ros2 = Ros2Topics(session, z.ros2) if z.ros2.enabled else None
+        ros2 = Ros2Topics(session, z.ros2, RosMessages()) if z.ros2.enabled else None
         publisher = TelemetryPublisher(session, keys, settings, history=events, ros2=ros2)
         publisher.update_status(state="starting", controller=cfg.controller.kind)
         publisher.start()

@@ -58,6 +58,13 @@ RMW_ZENOH_DEFAULT = Qos(RELIABLE, VOLATILE, KEEP_LAST, RMW_ZENOH_DEPTH)
 DEFAULT_PUBLISHER = Qos(RELIABLE, VOLATILE, KEEP_LAST, 10)
 
 
+def dds_type_name(typename: str) -> str:
+    """A type's name as ROS 2's DDS-derived type support writes it, and rmw_zenoh's keys:
+    sensor_msgs/msg/JointState is sensor_msgs::msg::dds_::JointState_."""
+    package, kind, name = typename.split("/")
+    return f"{package}::{kind}::dds_::{name}_"
+
+
 def mangle(name: str) -> str:
     """A name as one part of a token."""
     return name.replace("/", SLASH)

@@ -25,25 +25,67 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import zenoh
+from rosbags.typesys import Stores, get_typestore
 
 from ..config.schema import Ros2Config
 from ..rosnames import fully_qualified
 from . import rmw
-from .rosmsgs import DIAGNOSTIC_ARRAY_TYPE, JOINT_STATE_TYPE, NS_PER_S, RosMessages, dds_type_name
 from .schema import FIELD_INDEX, SampleRow
 from .session import TelemetryError, is_matching, undeclare_quietly
+
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+# The types' hashes are the store's of the messages' CDR (the MCAP export's, rosbags' humble one:
+# both messages are the same in every ROS 2 distribution since).
+TYPESTORE = Stores.ROS2_HUMBLE
+NS_PER_S = 1_000_000_000
+# A status's states in which its drives are OK, and what a drive's diagnostic says beside its
+# state: as the Foxglove bridge's /diagnostics (vfc_hil.view.foxglove).
+OK_STATES = frozenset({"starting", "running", "completed"})
+STATUS_DRIVE_KEYS = ("word",)
 
 NODE_ID = 0  # rmw_zenoh numbers a context's entities from 0: the node first,
 JOINT_STATES_ID = 1  # then its publishers in the order they are made
 DIAGNOSTICS_ID = 2
 QOS = rmw.DEFAULT_PUBLISHER
+# A message is some 30 us of Python (rosbags' serialiser mostly): between two the thread sleeps
+# this long, the GIL free, so that a batch does not hold the loop's thread off for a millisecond
+# (a 400 Hz run's p99 SYNC lateness, its subscriber in the same process: 1.3 ms without, 6 us with).
+YIELD_S = 50e-6
 _T = FIELD_INDEX["t"]
 _Q = (FIELD_INDEX["q1"], FIELD_INDEX["q2"])
 _QD = (FIELD_INDEX["qd1"], FIELD_INDEX["qd2"])
 _TAU = (FIELD_INDEX["tau1"], FIELD_INDEX["tau2"])
+
+
+class Messages(Protocol):
+    """What the topics need of the ROS 2 messages' builder: the MCAP export's
+    (vfc_hil.rundir.mcap.RosMessages, which the service gives), so that the bytes are the
+    file's; telemetry sits below the run directory's modules and does not import them."""
+
+    def joint_state(self, ns: int, q: list[float], qd: list[float], tau: list[float]) -> bytes: ...
+
+    def diagnostics(
+        self, ns: int, drives: Mapping[str, Any], ok: bool, keys: Sequence[str]
+    ) -> bytes: ...
+
+
+def type_hash(typename: str) -> str:
+    """A type's RIHS01 hash (REP 2011), as a ROS 2 publisher of it announces it."""
+    return str(get_typestore(TYPESTORE).hash_rihs01(typename))
+
+
+def status_diagnostics(ros: Messages, ns: int, status: Mapping[str, Any]) -> bytes | None:
+    """A status object's drives as diagnostics (OK while the service starts, runs or has
+    completed, ERROR otherwise); None when it names none."""
+    drives = status.get("drives")
+    if not isinstance(drives, list) or not drives:
+        return None
+    by_node = {str(d["node"]): d for d in drives if isinstance(d, dict) and "node" in d}
+    return ros.diagnostics(ns, by_node, status.get("state") in OK_STATES, STATUS_DRIVE_KEYS)
 
 
 class _Topic:
@@ -67,11 +109,11 @@ class Ros2Topics:
         self,
         session: zenoh.Session,
         settings: Ros2Config,
+        ros: Messages,
         *,
-        ros: RosMessages | None = None,
         wall_ns: Callable[[], int] = time.time_ns,
     ) -> None:
-        self.ros = ros if ros is not None else RosMessages()
+        self.ros = ros
         self._wall_ns = wall_ns
         self._anchor_ns: int | None = None  # header.stamp - t, for the run
         self._statuses = 0  # statuses given so far
@@ -82,12 +124,12 @@ class Ros2Topics:
 
         def topic(name: str, typename: str, entity_id: int) -> _Topic:
             full = fully_qualified(ns, name)
-            dds = dds_type_name(typename)
-            type_hash = self.ros.type_hash(typename) if settings.type_hash else rmw.NO_TYPE_HASH
+            dds = rmw.dds_type_name(typename)
+            hashed = type_hash(typename) if settings.type_hash else rmw.NO_TYPE_HASH
             token = rmw.publisher_token(
-                domain, zid, NODE_ID, entity_id, ns, node, full, dds, type_hash, QOS
+                domain, zid, NODE_ID, entity_id, ns, node, full, dds, hashed, QOS
             )
-            return _Topic(full, type_hash, token, rmw.topic_key(domain, full, dds, type_hash))
+            return _Topic(full, hashed, token, rmw.topic_key(domain, full, dds, hashed))
 
         self.joint_states_topic = topic(
             settings.joint_states_topic, JOINT_STATE_TYPE, JOINT_STATES_ID
@@ -139,6 +181,7 @@ class Ros2Topics:
                 stamp, [row[j] for j in _Q], [row[j] for j in _QD], [row[j] for j in _TAU]
             )
             self._put(t, first + i + 1, data)
+            time.sleep(YIELD_S)
 
     def diagnostics(self, status: Mapping[str, Any]) -> None:
         """A status object: its drives as diagnostics, when it names them."""
@@ -147,7 +190,7 @@ class Ros2Topics:
         if t.publisher is None or not is_matching(t.publisher):
             t.unheard += 1
             return
-        data = self.ros.status_diagnostics(self._wall_ns(), status)
+        data = status_diagnostics(self.ros, self._wall_ns(), status)
         if data is not None:
             self._put(t, self._statuses, data)
 

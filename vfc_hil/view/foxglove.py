@@ -34,7 +34,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -42,8 +42,6 @@ import zenoh
 
 from ..exitcodes import EXIT_OK, EXIT_USAGE
 from ..rundir import mcap as mx
-from ..telemetry import rosmsgs
-from ..telemetry.rosmsgs import OK_STATES as OK_STATES  # the drives' level, for its readers
 from ..telemetry.schema import (
     EVENT_SCHEMA,
     STATUS_SCHEMA,
@@ -62,6 +60,8 @@ INSTALL = "pip install 'vfc-hil[foxglove]'"
 STATUS_TOPIC = "/vfc/status"
 STATUS_SCHEMA_NAME = "vfc_hil.Status"
 EVENTS_TOPIC = mx.EVENTS_TOPIC  # the MCAP file's channel, schema and bytes
+STATUS_DRIVE_KEYS = ("word",)  # of a status's drives, beside node and state
+OK_STATES = frozenset({"starting", "running", mx.COMPLETED})  # a service whose drives are OK
 POLL_S = 0.01  # how often the Zenoh channels are looked at while nothing arrives
 TELEMETRY_QUEUE = 256  # messages zenoh keeps for the bridge; beyond, the oldest go (live view)
 JSON_QUEUE = 64  # statuses, events
@@ -151,7 +151,7 @@ class Translator:
 
     def __init__(self, clock: LiveClock | None = None) -> None:
         self.clock = clock if clock is not None else LiveClock()
-        self.ros = rosmsgs.RosMessages()
+        self.ros = mx.RosMessages()
 
     def batch(self, batch: Batch, wanted: Callable[[str], bool]) -> list[Message]:
         """A telemetry batch's samples, for the topics `wanted` (the clock sees every one)."""
@@ -173,8 +173,13 @@ class Translator:
             return []
         ns = self.clock.other(status.get("t"))
         out = [Message(STATUS_TOPIC, bytes(data), ns)] if wanted(STATUS_TOPIC) else []
-        diag = self.ros.status_diagnostics(ns, status) if wanted(mx.DIAGNOSTICS_TOPIC) else None
-        if diag is not None:
+        drives = status.get("drives")
+        if isinstance(drives, list) and drives and wanted(mx.DIAGNOSTICS_TOPIC):
+            by_node = {
+                str(d.get("node")): d for d in drives if isinstance(d, Mapping) and "node" in d
+            }
+            ok = status.get("state") in OK_STATES
+            diag = self.ros.diagnostics(ns, by_node, ok, STATUS_DRIVE_KEYS)
             out.append(Message(mx.DIAGNOSTICS_TOPIC, diag, ns))
         return out
 
@@ -189,7 +194,7 @@ class Translator:
         return [Message(EVENTS_TOPIC, bytes(data), self.clock.other(event.get("t")))]
 
 
-def _channels(foxglove: Any, context: Any, ros: rosmsgs.RosMessages) -> dict[str, Any]:
+def _channels(foxglove: Any, context: Any, ros: mx.RosMessages) -> dict[str, Any]:
     """The five channels on `context`, by topic: the MCAP file's schemas and encodings."""
     schema = foxglove.Schema
 
@@ -202,9 +207,9 @@ def _channels(foxglove: Any, context: Any, ros: rosmsgs.RosMessages) -> dict[str
         return foxglove.Channel(topic, schema=s, message_encoding=mx.JSON, context=context)
 
     return {
-        mx.JOINT_STATES_TOPIC: ros_channel(mx.JOINT_STATES_TOPIC, rosmsgs.JOINT_STATE_TYPE),
+        mx.JOINT_STATES_TOPIC: ros_channel(mx.JOINT_STATES_TOPIC, mx.JOINT_STATE_TYPE),
         mx.SAMPLE_TOPIC: json_channel(mx.SAMPLE_TOPIC, mx.SAMPLE_SCHEMA, mx.sample_schema()),
-        mx.DIAGNOSTICS_TOPIC: ros_channel(mx.DIAGNOSTICS_TOPIC, rosmsgs.DIAGNOSTIC_ARRAY_TYPE),
+        mx.DIAGNOSTICS_TOPIC: ros_channel(mx.DIAGNOSTICS_TOPIC, mx.DIAGNOSTIC_ARRAY_TYPE),
         STATUS_TOPIC: json_channel(STATUS_TOPIC, STATUS_SCHEMA_NAME, status_schema()),
         EVENTS_TOPIC: json_channel(EVENTS_TOPIC, mx.EVENT_SCHEMA_NAME, mx.event_schema()),
     }
