@@ -38,8 +38,8 @@ from .session import TelemetryError, is_matching, undeclare_quietly
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
-# The types' hashes are the store's of the messages' CDR (the MCAP export's, rosbags' humble one:
-# both messages are the same in every ROS 2 distribution since).
+# The type hashes come from the type store the MCAP export builds the messages with (rosbags'
+# humble one: both messages are the same in every ROS 2 distribution since).
 TYPESTORE = Stores.ROS2_HUMBLE
 NS_PER_S = 1_000_000_000
 # A status's states in which its drives are OK, and what a drive's diagnostic says beside its
