@@ -315,14 +315,28 @@ run:
 
 zenoh:                       # telemetry: vfc/<arm>/telemetry, status, events; cmd/stop (docs/telemetry.md)
   enabled: true
-  listen: ["tcp/127.0.0.1:7447"]   # the service listens here; monitor/record/stop connect here
-  connect: []                # or connect to a router; loopback endpoints only on this machine
+  mode: peer                 # client: join the Zenoh router at `connect` (ROS 2's rmw_zenohd,
+                             # docs/ros2.md), listen nowhere: subscribers connect to the router
+  listen: ["tcp/127.0.0.1:7448"]   # the service listens here; monitor/record/stop connect here
+                             # (not 7447: a Zenoh router's port, zenohd's and rmw_zenohd's)
+  connect: []                # or join a router, e.g. ROS 2's rmw_zenohd: ["tcp/127.0.0.1:7447"]
+                             # (docs/telemetry.md); loopback endpoints only on this machine
   key_prefix: vfc
   batch_cycles: 40           # samples per telemetry message: 10 messages/s at 400 Hz
   queue_batches: 64          # messages waiting to be sent, beyond which the oldest are dropped
                              # (counted); kept while nothing subscribes, for the first subscriber
   status_interval_s: 0.25
   shared_memory: false       # zenoh's shared memory transport (files in /dev/shm)
+  ros2:                      # live ROS 2 topics on the same session, as rmw_zenoh carries them
+                             # (docs/ros2.md): `ros2 topic echo` on an rmw_zenoh machine hears them
+    enabled: false
+    domain_id: 0             # ROS_DOMAIN_ID of the ROS 2 side
+    namespace: /             # the node's namespace; relative topics are under it
+    node_name: vfc_hil       # the node `ros2 node list` shows
+    joint_states_topic: joint_states   # sensor_msgs/msg/JointState, one per sample
+    diagnostics_topic: /diagnostics    # diagnostic_msgs/msg/DiagnosticArray, one per status
+    type_hash: true          # the types' RIHS01 hash in the key expressions (ROS 2 Jazzy and
+                             # later); false: TypeHashNotSupported, as rmw_zenoh on Humble writes
 
 view:                        # `vfc-hil view`: the live web page of a running arm (docs/view.md)
   host: 127.0.0.1            # loopback only: the page has no login and its button stops the arm

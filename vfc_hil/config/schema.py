@@ -12,6 +12,7 @@ from typing import Any, Final, Literal, NewType, TypeVar, get_args
 
 from ..control.arm import ArmParams
 from ..control.model import Mat2
+from ..rosnames import namespace_problem, node_name_problem, topic_problem
 from .constraints import (
     Range,
     below_one,
@@ -224,9 +225,30 @@ def _loopback_endpoints(v: tuple[str, ...]) -> str | None:
     return None
 
 
+MAX_ROS_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID ROS 2 documents (its DDS port mapping's)
+
+
+def _ros_domain(v: int) -> str | None:
+    return None if 0 <= v <= MAX_ROS_DOMAIN_ID else f"must be 0..{MAX_ROS_DOMAIN_ID}"
+
+
+@dataclass(frozen=True)
+class Ros2Config:
+    """`zenoh.ros2`: the live ROS 2 topics, as rmw_zenoh carries them (docs/ros2.md)."""
+
+    enabled: bool
+    domain_id: int = field(metadata=checks(_ros_domain))
+    namespace: str = field(metadata=checks(namespace_problem))
+    node_name: str = field(metadata=checks(node_name_problem))
+    joint_states_topic: str = field(metadata=checks(topic_problem))
+    diagnostics_topic: str = field(metadata=checks(topic_problem))
+    type_hash: bool  # false: rmw_zenoh on Humble's key expressions, whose types have no hash
+
+
 @dataclass(frozen=True)
 class ZenohConfig:
     enabled: bool
+    mode: Literal["peer", "client"]  # client: of the router at `connect`, listening nowhere
     listen: tuple[str, ...] = field(metadata=checks(_loopback_endpoints))
     connect: tuple[str, ...] = field(metadata=checks(_loopback_endpoints))
     key_prefix: str
@@ -234,6 +256,7 @@ class ZenohConfig:
     queue_batches: int = field(metadata=checks(positive))
     status_interval_s: float = field(metadata=checks(positive))
     shared_memory: bool
+    ros2: Ros2Config
 
 
 def _loopback_host(v: str) -> str | None:
