@@ -34,7 +34,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -43,6 +43,7 @@ import zenoh
 from ..exitcodes import EXIT_OK, EXIT_USAGE
 from ..rundir import mcap as mx
 from ..rundir import rosmsgs as rm
+from ..telemetry.ros2 import status_diagnostics
 from ..telemetry.schema import (
     EVENT_SCHEMA,
     STATUS_SCHEMA,
@@ -62,8 +63,6 @@ STATUS_TOPIC = "/vfc/status"
 STATUS_SCHEMA_NAME = "vfc_hil.Status"
 JSONSCHEMA, JSON = "jsonschema", "json"  # /vfc/status's schema and message encodings
 EVENTS_TOPIC = mx.EVENTS_TOPIC  # the MCAP file's channel, schema and bytes
-STATUS_DRIVE_KEYS = ("word",)  # of a status's drives, beside node and state
-OK_STATES = frozenset({"starting", "running", mx.COMPLETED})  # a service whose drives are OK
 POLL_S = 0.01  # how often the Zenoh channels are looked at while nothing arrives
 TELEMETRY_QUEUE = 256  # messages zenoh keeps for the bridge; beyond, the oldest go (live view)
 JSON_QUEUE = 64  # statuses, events
@@ -175,13 +174,8 @@ class Translator:
             return []
         ns = self.clock.other(status.get("t"))
         out = [Message(STATUS_TOPIC, bytes(data), ns)] if wanted(STATUS_TOPIC) else []
-        drives = status.get("drives")
-        if isinstance(drives, list) and drives and wanted(mx.DIAGNOSTICS_TOPIC):
-            by_node = {
-                str(d.get("node")): d for d in drives if isinstance(d, Mapping) and "node" in d
-            }
-            ok = status.get("state") in OK_STATES
-            diag = self.ros.diagnostics(ns, by_node, ok, STATUS_DRIVE_KEYS)
+        diag = status_diagnostics(self.ros, ns, status) if wanted(mx.DIAGNOSTICS_TOPIC) else None
+        if diag is not None:
             out.append(Message(mx.DIAGNOSTICS_TOPIC, diag, ns))
         return out
 
