@@ -290,14 +290,14 @@ def test_a_client_receives_the_runs_samples_as_the_mcap_export_encodes_them(
     diagnostics = got.messages[mx.DIAGNOSTICS_TOPIC]
     assert diagnostics
     running_seen = False
-    DRIVES_OK = {"starting", "running", "completed"}  # the service's states whose drives are OK
+    drives_ok = {"starting", "running", "completed"}  # the service's states whose drives are OK
     for t, data in diagnostics:
         diag: Any = STORE.deserialize_cdr(data, rm.DIAGNOSTIC_ARRAY_TYPE)
         assert diag.header.stamp.sec * rm.NS_PER_S + diag.header.stamp.nanosec == t
         decoded = [(int(s.level), s.name, s.message, s.hardware_id,
                     [(v.key, v.value) for v in s.values]) for s in diag.status]  # fmt: skip
         options = [
-            [(0 if s["state"] in DRIVES_OK else 2, f"drive {d['node']}",
+            [(0 if s["state"] in drives_ok else 2, f"drive {d['node']}",
               d["state"] or "unknown", str(d["node"]), [("word", json.dumps(d["word"]))])
              for d in s["drives"]]
             for s in by_time[t] if s["drives"]
