@@ -23,7 +23,15 @@ from vfc_hil.rundir.samples import read_samples
 NODES = (1, 2)
 PERIOD = 0.0025
 EXIT_FAULT = 3
-STOPPED_STATES = {p.State.SWITCH_ON_DISABLED.value, p.State.FAULT.value}
+# A drive's state heard after the stop: switched off, faulted, or in quick stop active, where
+# a drive whose answers lag is last heard on its way to switch on disabled (the stop's done
+# test takes any state but OPERATION ENABLED; assert_drives_stopped takes this one too, with
+# the drive's torque zero).
+STOPPED_STATES = {
+    p.State.SWITCH_ON_DISABLED.value,
+    p.State.QUICK_STOP_ACTIVE.value,
+    p.State.FAULT.value,
+}
 FAULT_AT = "@0.5"
 FAULT_CYCLE = 200  # 0.5 s at 400 Hz: the arm's SYNC 200 is the first to show the fault
 MAX_MISSED = 4  # loop.max_missed_cycles of the defaults
