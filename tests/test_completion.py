@@ -89,10 +89,10 @@ ARM_NAMES = {n for n in shipped.names() if n.startswith("ar")}
         # Options that take a value are passed over with it; the protocols' sections are keys.
         ("vfc-hil run -c arm --duration 5 --set cia402.fe", {"cia402.feedback="}, {"-o nospace"}),
         ("vfc-hil sweep --grid plant.arm.ma", {"plant.arm.mass_kg="}, {"-o nospace"}),
-        ("vfc-hil sweep --suite r", {"robustness"}, {"-o filenames"}),
+        ("vfc-hil sweep --suite r", {"robustness", "robustness-box"}, {"-o filenames"}),
         ("vfc-hil run --inject dr", {"dropped-tpdo", "drive-fault"}, {"-o nospace"}),
         ("vfc-hil configs ", {"list", "show", "copy", "schema"}, set()),
-        ("vfc-hil configs show rob", {"robustness"}, set()),
+        ("vfc-hil configs show rob", {"robustness", "robustness-box"}, set()),
         ("vfc-hil configs copy arm arm-", {"arm-bench.yaml", "arm-notes.txt"}, {"-o filenames"}),
         ("vfc-hil report arm", {"armature"}, {"-o filenames"}),
         ("vfc-hil report armature arm", {"armature"}, {"-o filenames"}),

@@ -48,7 +48,9 @@ FIRST_LINES = [
 ]  # fmt: skip
 NAME_WIDTH = max(len(name) for name, _ in FIRST_LINES) + 2  # the names' column, padded
 SUITES = [("robustness", "The robustness suite: the paper's experiment with the simulated arm "
-           "made to differ from it")]  # fmt: skip
+           "made to differ from it"),
+          ("robustness-box", "The box of plants: the controller's model kept, the plant anywhere "
+           "in a box about it")]  # fmt: skip
 LISTING = [
     *(f"{name:<{NAME_WIDTH}}{line}" for name, line in FIRST_LINES),
     "",

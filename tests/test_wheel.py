@@ -127,7 +127,7 @@ def test_the_wheel_works_outside_the_checkout(tmp_path: Path) -> None:
     listed = _check([str(bin_ / "vfc-hil"), "configs", "list"], user, env).split("\n\n")
     configs, suites = (part.splitlines() for part in listed)
     assert [line.split()[0] for line in configs] == sorted(f.stem for f in config_files())
-    assert [line.split()[0] for line in suites[1:]] == ["robustness"]  # shipped too
+    assert [line.split()[0] for line in suites[1:]] == ["robustness", "robustness-box"]  # shipped
     copied = _check([str(bin_ / "vfc-hil"), "configs", "copy", "arm", "my-arm.yaml"], user, env)
     assert copied.splitlines()[-1] == "edit it, then: vfc-hil run --config my-arm.yaml"
     assert (user / "my-arm.yaml").read_bytes() == (CONFIGS / "arm.yaml").read_bytes()
