@@ -32,10 +32,13 @@ from vfc_hil.runs.sweep.shared import (
     REFUSED,
     TRUTH_FIGURES,
     CaseResult,
+    Suite,
+    SuiteCase,
     SweepError,
 )
 from vfc_hil.runs.sweep.table import TABLE_WIDTH, printed_table
 from vfc_hil.runs.sweep.worker import figures_of_merit
+from vfc_hil.runs.sweep.worst import described_worst, is_crossed, printed_worst, rank
 
 ARM = str(CONFIGS / "arm.yaml")
 SHORT = ("--set", "run.duration_s=2", "--no-figures")
@@ -649,6 +652,132 @@ def test_the_printed_table_of_a_grid_with_long_names_fits_100_columns() -> None:
         " " * 40 + figures[0],
         "kind=two_loop,encoder_counts_per_rev=1024000x655360",
         " " * 40 + figures[1],
+    ]
+
+
+# --- the worst case and the median ----------------------------------------------------------
+SMALL_SUITE = Suite("small.yaml", "arm", (
+    SuiteCase("nominal", ()),
+    SuiteCase("heavy", (("plant.arm.mass_kg", [23.902, 5.82]),)),
+    SuiteCase("late", (("plant.actuation_delay_cycles", 3), ("plant.friction.model", "stribeck"))),
+))  # fmt: skip
+
+
+def _peak(name: str, peak_m: float) -> CaseResult:
+    return CaseResult(name, "completed", "", {"e_c_peak_ss_m": peak_m})
+
+
+def test_the_worst_and_the_median_of_a_suite_with_the_worst_cases_keys() -> None:
+    cases = make_cases(SMALL_SUITE, ())
+    results = {"nominal": _peak("nominal", 4.3e-3), "heavy": _peak("heavy", 4.5e-3),
+               "late": _peak("late", 6.9e-3)}  # fmt: skip
+    assert printed_worst(rank(cases, results), is_crossed(cases)) == [
+        "sweep: the steady-state peak |e_C| of the 3 cases:",
+        "cases  median mm  worst mm  not completed  worst case",
+        "all    4.5        6.9       none           late",
+        "sweep: late sets:",
+        "  plant.actuation_delay_cycles=3",
+        "  plant.friction.model=stribeck",
+    ]
+    # Of an even count, the mean of the middle two; the base itself sets no key.
+    results = {"nominal": _peak("nominal", 7.0e-3), "heavy": _peak("heavy", 4.0e-3),
+               "late": CaseResult("late", "completed", "", {"e_c_peak_ss_m": None})}  # fmt: skip
+    assert printed_worst(rank(cases, results), is_crossed(cases)) == [
+        "sweep: the steady-state peak |e_C| of the 3 cases:",
+        "cases  median mm  worst mm  not completed  worst case",
+        "all    5.5        7         none           nominal",
+        "sweep: left out, without a steady-state peak: 1 completed",
+        "sweep: nominal sets no key: the base",
+    ]
+
+
+def test_a_case_that_did_not_complete_is_the_worst_and_the_median_may_be_one() -> None:
+    cases = make_cases(SMALL_SUITE, ())
+    results = {"nominal": _peak("nominal", 4.3e-3),
+               "heavy": CaseResult("heavy", "stopped", "torque saturated for 0.5 s"),
+               "late": CaseResult("late", "error", "Traceback")}  # fmt: skip
+    assert printed_worst(rank(cases, results), is_crossed(cases))[1:4] == [
+        "cases  median mm      worst mm  not completed       worst case",
+        "all    not completed  stopped   1 stopped, 1 error  heavy",  # the first not completed
+        "sweep: heavy sets:",
+    ]
+    results["late"] = CaseResult("late", NOT_RUN, "the sweep was ended before it started")
+    results["heavy"] = _peak("heavy", 9.0e-3)
+    assert printed_worst(rank(cases, results), is_crossed(cases))[2:4] == [
+        "all    6.65       9         none           heavy",
+        "sweep: left out, without a steady-state peak: 1 not run",
+    ]
+
+
+def test_a_grid_across_a_suite_gives_each_grid_points_worst_and_median() -> None:
+    """Each grid point is an option over the suite's plants: its row, the worst's keys once."""
+    cases = make_cases(SMALL_SUITE, parse_grid(["controller.kind=inverse_dynamics,two_loop"]))
+    peaks = {"nominal,kind=inverse_dynamics": 4.3e-3, "nominal,kind=two_loop": 4.4e-3,
+             "heavy,kind=inverse_dynamics": 4.6e-3, "heavy,kind=two_loop": 0.11e-3,
+             "late,kind=inverse_dynamics": 6.9e-3}  # fmt: skip
+    results = {name: _peak(name, v) for name, v in peaks.items()}
+    results["late,kind=two_loop"] = CaseResult("late,kind=two_loop", "stopped", "limits")
+    groups = rank(cases, results)
+    assert printed_worst(groups, is_crossed(cases)) == [
+        "sweep: the steady-state peak |e_C| of each grid point's 3 suite cases:",
+        "grid point             median mm  worst mm  not completed  worst case",
+        "kind=inverse_dynamics  4.6        6.9       none           late",
+        "kind=two_loop          4.4        stopped   1 stopped      late",
+        "sweep: late sets:",  # the suite case's keys: the grid point's are its row
+        "  plant.actuation_delay_cycles=3",
+        "  plant.friction.model=stribeck",
+    ]
+    assert described_worst(groups) == [
+        {"option": "kind=inverse_dynamics", "grid_point": {"controller.kind": "inverse_dynamics"},
+         "cases": 3, "median_e_c_peak_ss_m": 4.6e-3,
+         "worst": {"name": "late,kind=inverse_dynamics", "suite_case": "late",
+                   "outcome": "completed", "detail": "", "e_c_peak_ss_m": 6.9e-3,
+                   "set": {"plant.actuation_delay_cycles": 3, "plant.friction.model": "stribeck"}},
+         "not_completed": {}, "left_out": []},
+        {"option": "kind=two_loop", "grid_point": {"controller.kind": "two_loop"},
+         "cases": 3, "median_e_c_peak_ss_m": 4.4e-3,
+         "worst": {"name": "late,kind=two_loop", "suite_case": "late", "outcome": "stopped",
+                   "detail": "limits", "e_c_peak_ss_m": None,
+                   "set": {"plant.actuation_delay_cycles": 3, "plant.friction.model": "stribeck"}},
+         "not_completed": {"stopped": 1}, "left_out": []},
+    ]  # fmt: skip
+
+
+def test_a_sweep_prints_its_worst_case_after_the_table_and_keeps_it_in_sweep_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(
+        "schema: vfc-hil/suite/1\nbase: " + ARM + "\ncases:\n  - name: nominal\n"
+        "  - name: coulomb-x2\n    set: {plant.arm.coulomb_friction_nm: [14.34, 3.468]}\n"
+    )
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--suite", str(suite), "--grid", "controller.kind=inverse_dynamics,two_loop",
+            *ONE_LAP, "--workers", "2", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out.splitlines()
+    rows = {r["name"]: r for r in _csv(out / "sweep.csv")}
+    peak = {name: float(r["e_c_peak_ss_m"]) for name, r in rows.items()}
+    expected = []
+    for kind in ("inverse_dynamics", "two_loop"):
+        mine = [peak[f"{c},kind={kind}"] for c in ("nominal", "coulomb-x2")]
+        assert mine[1] > mine[0]  # twice the friction no compensation is told of
+        expected.append([f"kind={kind}", f"{sum(mine) / 2 * 1e3:.3g}", f"{max(mine) * 1e3:.3g}",
+                         "none", "coulomb-x2"])  # fmt: skip
+    table = printed.index("sweep: the steady-state peak |e_C| of each grid point's 2 suite cases:")
+    assert printed[table - 1].split()[:2] == ["coulomb-x2,kind=two_loop", "completed"]  # the table
+    head = [cell.strip() for cell in printed[table + 1].split("  ") if cell]
+    assert head == ["grid point", "median mm", "worst mm", "not completed", "worst case"]
+    assert [line.split() for line in printed[table + 2 : table + 4]] == expected
+    assert printed[table + 4 :] == [
+        "sweep: coulomb-x2 sets:",
+        "  plant.arm.coulomb_friction_nm=[14.34,3.468]",
+        f"sweep: 4 cases in {printed[-1].split(' in ')[1]}",
+    ]
+    described = json.loads((out / "sweep.json").read_text())["worst_and_median"]
+    assert [(g["option"], g["worst"]["name"], g["worst"]["e_c_peak_ss_m"]) for g in described] == [
+        (f"kind={k}", f"coulomb-x2,kind={k}", peak[f"coulomb-x2,kind={k}"])
+        for k in ("inverse_dynamics", "two_loop")
     ]
 
 

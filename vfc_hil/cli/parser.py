@@ -314,7 +314,8 @@ def _add_sweep_parser(sub: Any) -> None:
         "product), or for every case of a --suite file crossed with any --grid, in parallel "
         "worker processes (or on a Dask cluster with --scheduler). Each case is the run "
         "directory OUT/<case>, which `vfc-hil simulate -c OUT/<case>/config.yaml` repeats; OUT "
-        "gets sweep.csv (a row per case: its outcome and figures of merit, also printed), "
+        "gets sweep.csv (a row per case: its outcome and figures of merit, also printed, then "
+        "the worst case with its keys and the median, per grid point across a suite), "
         "sweep.json (the sweep's description) and sweep.png (peak and rms |e_C| per case). "
         "Every case's configuration is checked before any runs. See docs/sweep.md.",
         epilog=SWEEP_EXIT_CODES_HELP,

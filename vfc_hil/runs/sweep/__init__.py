@@ -11,6 +11,7 @@ The modules, in the order a sweep uses them: cases (the grid's and the suite's),
 (everything checked first), out_dir (an earlier sweep's directory, replaced), run (the command),
 pool or dask_cluster (where the cases run; on Dask, cluster_info and cluster_versions say the
 cluster before the cases, lost_workers a worker lost during them), worker (one case), progress,
-then table, description and figure (the sweep's files); shared holds what several of them use,
-interrupts what the pool and Dask do on Ctrl-C.
+then table, worst (the worst case and the median, per grid point across a suite), description
+and figure (the sweep's files); shared holds what several of them use, interrupts what the pool
+and Dask do on Ctrl-C.
 """

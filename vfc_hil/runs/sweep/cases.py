@@ -150,9 +150,8 @@ def make_cases(suite: Suite | None, grid: Sequence[GridAxis]) -> tuple[Case, ...
         for point in points:
             parts = [p for p in (base_name, grid_name(point, short)) if p]
             name = ",".join(parts) or "base"
-            cases.append(
-                Case(name, (*base_sets, *point), f"{label}, --grid" if point and suite else label)
-            )
+            where = f"{label}, --grid" if point and suite else label
+            cases.append(Case(name, (*base_sets, *point), where, base_name, point))
     names = [c.name for c in cases]
     for name in names:
         if names.count(name) > 1:

@@ -16,6 +16,7 @@ import numpy as np
 from ... import __version__
 from .planning import Plan
 from .shared import JSON_TMP_FILENAME, SWEEP_SCHEMA, CaseResult
+from .worst import described_worst, rank
 
 
 def describe(
@@ -50,6 +51,7 @@ def describe(
             }
             for c in p.cases
         ],
+        "worst_and_median": described_worst(rank(p.cases, results)),
     }
 
 

@@ -20,6 +20,7 @@ from .pool import run_pool
 from .progress import Progress
 from .shared import CSV_FILENAME, FIGURE_FILENAME, JSON_FILENAME, NOT_RUN, CaseResult, SweepError
 from .table import has_truth, printed_table, table_columns, table_rows, write_csv
+from .worst import is_crossed, printed_worst, rank
 
 
 def run_sweep(
@@ -82,6 +83,8 @@ def run_sweep(
         write_figure(p.out / FIGURE_FILENAME, p.cases, results)
     with contextlib.suppress(OSError):
         print(printed_table(p.cases, results, truth), file=stdout)
+        for line in printed_worst(rank(p.cases, results), is_crossed(p.cases)):
+            print(line, file=stdout)
         for note in notes:
             print(note, file=stdout)
         print(f"sweep: {counted(len(p.cases), 'case')} in {wall:.1f} s, {p.out / CSV_FILENAME}",

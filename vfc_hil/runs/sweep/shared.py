@@ -18,6 +18,8 @@ JSON_TMP_FILENAME: Final = JSON_FILENAME + ".tmp"  # sweep.json while it is writ
 # A case's name is its run directory's: no separators, nothing a shell must quote but `,`.
 NAME_RE: Final = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=,-]*$")
 
+COMPLETED: Final = "completed"  # simulate's outcome of a case that ran its whole duration
+INTERRUPTED: Final = "interrupted"  # simulate's, or running when the sweep was ended
 # Outcomes of a case besides simulate's own (completed, stopped, interrupted, error).
 REFUSED: Final = "refused"  # the checks before motion refused its task: it was not run
 NOT_RUN: Final = "not run"  # the sweep was interrupted before the case started
@@ -72,6 +74,8 @@ class Case:
     name: str
     sets: tuple[tuple[str, Any], ...]
     label: str  # where its overrides come from, for errors: `--grid`, `suite.yaml case x`
+    suite_case: str = ""  # the suite case it runs, '' without a suite
+    point: tuple[tuple[str, Any], ...] = ()  # the grid point it runs, () without a grid
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ TABLE_WIDTH: Final = 100
 GAP: Final = "  "  # between the printed table's columns
 
 
-def _cell(value: Any) -> str:
+def cell(value: Any) -> str:
     """A value as a table shows it: as --set and --grid take it (`[150,15]`), '' for None."""
     if value is None:
         return ""
@@ -44,9 +44,9 @@ def table_rows(
         rows.append(
             [
                 case.name,
-                *(_cell(sets.get(k)) for k in keys),
+                *(cell(sets.get(k)) for k in keys),
                 r.outcome,
-                *(_cell(v) for v in figures),
+                *(cell(v) for v in figures),
                 r.detail,
             ]
         )
