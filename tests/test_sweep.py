@@ -743,6 +743,23 @@ def test_a_grid_across_a_suite_gives_each_grid_points_worst_and_median() -> None
     ]  # fmt: skip
 
 
+def test_a_long_grid_points_row_in_the_worst_table_keeps_to_100_columns() -> None:
+    grid = parse_grid(["controller.kind=inverse_dynamics",
+                       "controller.friction_compensation=adaptive,observer"])  # fmt: skip
+    cases = make_cases(SMALL_SUITE, grid)
+    results = {c.name: CaseResult(c.name, "stopped", "limits") for c in cases}
+    results["heavy,kind=inverse_dynamics,friction_compensation=observer"] = _peak("x", 1.25e-3)
+    lines = printed_worst(rank(cases, results), is_crossed(cases))
+    assert max(map(len, lines)) <= TABLE_WIDTH
+    assert lines[1:6] == [
+        "grid point" + " " * 40 + "median mm      worst mm  not completed  worst case",
+        "kind=inverse_dynamics,friction_compensation=adaptive",
+        " " * 50 + "not completed  stopped   3 stopped      nominal",
+        "kind=inverse_dynamics,friction_compensation=observer",
+        " " * 50 + "not completed  stopped   2 stopped      nominal",
+    ]
+
+
 def test_a_sweep_prints_its_worst_case_after_the_table_and_keeps_it_in_sweep_json(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

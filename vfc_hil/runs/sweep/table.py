@@ -94,9 +94,16 @@ def printed_table(cases: Sequence[Case], results: Mapping[str, CaseResult], trut
              *([_mm(f.get("true_e_c_peak_ss_m"))] if truth else []),
              _mm(f.get("speed_std_ss_mps")), _pair(f.get("tau1_peak_nm"), f.get("tau2_peak_nm"))]
         )  # fmt: skip
-    widths = [max(len(row[i]) for row in rows) for i in range(1, len(head))]
+    return "\n".join(laid_out(rows))
+
+
+def laid_out(rows: Sequence[Sequence[str]]) -> list[str]:
+    """A header and rows in columns, at most TABLE_WIDTH wide where the first column allows:
+    a first cell longer than the room the others leave is a line of its own, the rest of its
+    row on the next, so that no name is cut."""
+    widths = [max(len(row[i]) for row in rows) for i in range(1, len(rows[0]))]
     room = TABLE_WIDTH - sum(len(GAP) + w for w in widths)
-    name_width = max(len(head[0]), min(room, max(len(row[0]) for row in rows)))
+    name_width = max(len(rows[0][0]), min(room, max(len(row[0]) for row in rows)))
     lines = []
     for name, *cells in rows:
         if len(name) > name_width:
@@ -104,4 +111,4 @@ def printed_table(cases: Sequence[Case], results: Mapping[str, CaseResult], trut
             name = ""
         padded = [name.ljust(name_width), *(c.ljust(w) for c, w in zip(cells, widths, strict=True))]
         lines.append(GAP.join(padded).rstrip())
-    return "\n".join(lines)
+    return lines

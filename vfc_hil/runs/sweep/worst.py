@@ -10,7 +10,7 @@ from typing import Any, Final
 
 from .cases import grid_name, short_keys
 from .shared import COMPLETED, INTERRUPTED, NOT_RUN, Case, CaseResult
-from .table import cell
+from .table import cell, laid_out
 
 PEAK: Final = "e_c_peak_ss_m"  # what a case is ranked by: summary.json's steady-state peak |e_C|
 # Outcomes that say nothing of the case's plant or controller: the sweep ended before them.
@@ -126,7 +126,7 @@ def printed_worst(groups: Sequence[Group], crossed: bool) -> list[str]:
                                       else r.outcome)  # fmt: skip
         median = _mm(g.median_m) if g.median_m is not None or g.worst is None else "not completed"
         rows.append([g.option, median, worst, _counts(g.not_completed), worst_name])
-    lines.extend(aligned(rows))
+    lines.extend(laid_out(rows))
     for g in groups:
         if g.left_out:
             counts: dict[str, int] = {}
@@ -147,12 +147,6 @@ def printed_worst(groups: Sequence[Group], crossed: bool) -> list[str]:
         lines.append(f"sweep: {name} sets:")
         lines.extend(f"  {key}={cell(value)}" for key, value in sets)
     return lines
-
-
-def aligned(rows: Sequence[Sequence[str]], gap: str = "  ") -> list[str]:
-    """Rows as columns padded to their widest cell, trailing spaces cut."""
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    return [gap.join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows]
 
 
 def described_worst(groups: Sequence[Group]) -> list[dict[str, Any]]:
