@@ -72,7 +72,7 @@ class Dimension:
         return float(f"{value:.{FACTOR_DIGITS}g}")
 
 
-# The box (issue 23): a factor per side, applied to the CICESE preset's numbers in `keys`.
+# The box (issue 23): a factor per side, applied to the CICESE preset's numbers by case_keys.
 DIMENSIONS: Final = (
     Dimension("Fc x", 0.25, 3.0),  # Coulomb friction, both joints scaled
     Dimension("Fs/Fc", 1.0, 2.5),  # Stribeck static level over Coulomb's (1: Coulomb's curve)

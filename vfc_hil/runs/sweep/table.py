@@ -66,7 +66,8 @@ def write_csv(path: Path, columns: Sequence[str], rows: Sequence[Sequence[str]])
         writer.writerows(rows)
 
 
-def _mm(v: float | None) -> str:
+def mm(v: float | None) -> str:
+    """A length in metres as the tables print it: millimetres, 3 significant digits."""
     return "" if v is None else f"{v * 1e3:.3g}"
 
 
@@ -90,9 +91,9 @@ def printed_table(cases: Sequence[Case], results: Mapping[str, CaseResult], trut
         r = results[case.name]
         f = r.figures
         rows.append(
-            [case.name, r.outcome, _mm(f.get("e_c_peak_ss_m")), _mm(f.get("e_c_rms_ss_m")),
-             *([_mm(f.get("true_e_c_peak_ss_m"))] if truth else []),
-             _mm(f.get("speed_std_ss_mps")), _pair(f.get("tau1_peak_nm"), f.get("tau2_peak_nm"))]
+            [case.name, r.outcome, mm(f.get("e_c_peak_ss_m")), mm(f.get("e_c_rms_ss_m")),
+             *([mm(f.get("true_e_c_peak_ss_m"))] if truth else []),
+             mm(f.get("speed_std_ss_mps")), _pair(f.get("tau1_peak_nm"), f.get("tau2_peak_nm"))]
         )  # fmt: skip
     return "\n".join(laid_out(rows))
 

@@ -10,7 +10,7 @@ from typing import Any, Final
 
 from .cases import grid_name, short_keys
 from .shared import COMPLETED, INTERRUPTED, NOT_RUN, Case, CaseResult
-from .table import cell, laid_out
+from .table import cell, laid_out, mm
 
 PEAK: Final = "e_c_peak_ss_m"  # what a case is ranked by: summary.json's steady-state peak |e_C|
 # Outcomes that say nothing of the case's plant or controller: the sweep ended before them.
@@ -102,10 +102,6 @@ def _suite_sets(case: Case) -> tuple[tuple[str, Any], ...]:
     return tuple((key, value) for key, value in own if key not in again)
 
 
-def _mm(v: float | None) -> str:
-    return "" if v is None else f"{v * 1e3:.3g}"
-
-
 def _counts(counts: Mapping[str, int]) -> str:
     return ", ".join(f"{n} {outcome}" for outcome, n in counts.items()) or "none"
 
@@ -122,9 +118,9 @@ def printed_worst(groups: Sequence[Group], crossed: bool) -> list[str]:
     for g in groups:
         worst_name = "" if g.worst is None else (g.worst.suite_case or g.worst.name)
         r = g.worst_result
-        worst = "" if r is None else (_mm(r.figures.get(PEAK)) if r.outcome == COMPLETED
+        worst = "" if r is None else (mm(r.figures.get(PEAK)) if r.outcome == COMPLETED
                                       else r.outcome)  # fmt: skip
-        median = _mm(g.median_m) if g.median_m is not None or g.worst is None else "not completed"
+        median = mm(g.median_m) if g.median_m is not None or g.worst is None else "not completed"
         rows.append([g.option, median, worst, _counts(g.not_completed), worst_name])
     lines.extend(laid_out(rows))
     for g in groups:
