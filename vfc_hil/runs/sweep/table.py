@@ -17,7 +17,7 @@ TABLE_WIDTH: Final = 100
 GAP: Final = "  "  # between the printed table's columns
 
 
-def _cell(value: Any) -> str:
+def cell(value: Any) -> str:
     """A value as a table shows it: as --set and --grid take it (`[150,15]`), '' for None."""
     if value is None:
         return ""
@@ -44,9 +44,9 @@ def table_rows(
         rows.append(
             [
                 case.name,
-                *(_cell(sets.get(k)) for k in keys),
+                *(cell(sets.get(k)) for k in keys),
                 r.outcome,
-                *(_cell(v) for v in figures),
+                *(cell(v) for v in figures),
                 r.detail,
             ]
         )
@@ -66,7 +66,8 @@ def write_csv(path: Path, columns: Sequence[str], rows: Sequence[Sequence[str]])
         writer.writerows(rows)
 
 
-def _mm(v: float | None) -> str:
+def mm(v: float | None) -> str:
+    """A length in metres as the tables print it: millimetres, 3 significant digits."""
     return "" if v is None else f"{v * 1e3:.3g}"
 
 
@@ -90,13 +91,20 @@ def printed_table(cases: Sequence[Case], results: Mapping[str, CaseResult], trut
         r = results[case.name]
         f = r.figures
         rows.append(
-            [case.name, r.outcome, _mm(f.get("e_c_peak_ss_m")), _mm(f.get("e_c_rms_ss_m")),
-             *([_mm(f.get("true_e_c_peak_ss_m"))] if truth else []),
-             _mm(f.get("speed_std_ss_mps")), _pair(f.get("tau1_peak_nm"), f.get("tau2_peak_nm"))]
+            [case.name, r.outcome, mm(f.get("e_c_peak_ss_m")), mm(f.get("e_c_rms_ss_m")),
+             *([mm(f.get("true_e_c_peak_ss_m"))] if truth else []),
+             mm(f.get("speed_std_ss_mps")), _pair(f.get("tau1_peak_nm"), f.get("tau2_peak_nm"))]
         )  # fmt: skip
-    widths = [max(len(row[i]) for row in rows) for i in range(1, len(head))]
+    return "\n".join(laid_out(rows))
+
+
+def laid_out(rows: Sequence[Sequence[str]]) -> list[str]:
+    """A header and rows in columns, at most TABLE_WIDTH wide where the first column allows:
+    a first cell longer than the room the others leave is a line of its own, the rest of its
+    row on the next, so that no name is cut."""
+    widths = [max(len(row[i]) for row in rows) for i in range(1, len(rows[0]))]
     room = TABLE_WIDTH - sum(len(GAP) + w for w in widths)
-    name_width = max(len(head[0]), min(room, max(len(row[0]) for row in rows)))
+    name_width = max(len(rows[0][0]), min(room, max(len(row[0]) for row in rows)))
     lines = []
     for name, *cells in rows:
         if len(name) > name_width:
@@ -104,4 +112,4 @@ def printed_table(cases: Sequence[Case], results: Mapping[str, CaseResult], trut
             name = ""
         padded = [name.ljust(name_width), *(c.ljust(w) for c, w in zip(cells, widths, strict=True))]
         lines.append(GAP.join(padded).rstrip())
-    return "\n".join(lines)
+    return lines
