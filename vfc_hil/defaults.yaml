@@ -32,6 +32,11 @@ controller:
                              # unmodelled (the paper's); none: no friction term; adaptive and
                              # observer add to the viscous term an estimate of what is left
                              # (the Coulomb level is never told: docs/model.md)
+  anti_windup: false         # true: the law bounds its torque's steps by limits.torque_step_nm
+                             # itself, and on a sample where that bound or limits.torque_nm
+                             # changed the torque it holds its integrators and the adaptive
+                             # estimates (docs/model.md, Integrators that know the limits);
+                             # inverse_dynamics and two_loop. false: the paper's law
   # Gains: a pair [a, b] means diag(a, b); a 2x2 list [[a, b], [b, d]] is a full symmetric
   # matrix. Every gain matrix must be positive definite.
   inverse_dynamics:

@@ -91,6 +91,7 @@ def build_controller(
         observer=observer if comp == "observer" else None,
         passive=passive if c.kind == "passive" else None,
         gravity=gravity,
+        torque_step_nm=cfg.limits.torque_step_nm if c.anti_windup else None,
     )
     if c.kind == "passive":
         return PassiveVFC(setup)

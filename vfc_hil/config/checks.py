@@ -43,6 +43,14 @@ def check_friction_compensation(cfg: Config) -> None:
                 "its update; the passive law has none: use observer, viscous or none"
             )
         raise ConfigError(source, key, message)
+    if c.kind == "passive" and c.anti_windup:
+        source, _, key = cfg.origins.blame(["controller.anti_windup", "controller.kind"])
+        raise ConfigError(
+            source,
+            key,
+            "the passive law has no integrators for controller.anti_windup to hold: use "
+            "inverse_dynamics or two_loop, or anti_windup: false",
+        )
     # Only the option in use is checked: a setting of another cannot matter to this run.
     if c.friction_compensation == "adaptive":
         _check_adaptive(cfg)

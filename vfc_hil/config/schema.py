@@ -124,6 +124,7 @@ class PassiveConfig:
 class ControllerConfig:
     kind: ControllerKind
     friction_compensation: FrictionCompensation
+    anti_windup: bool
     inverse_dynamics: InverseDynamicsGainsConfig
     two_loop: TwoLoopGainsConfig
     adaptive: AdaptiveConfig

@@ -82,6 +82,10 @@ class ControllerSetup:
     observer: ObserverSettings | None = None  # momentum observer compensation
     passive: PassiveSettings | None = None  # the passive law's (PassiveVFC only)
     gravity: GravitySettings | None = None  # with adaptive: the gravity parameters' error too
+    # Anti-windup: the torque's per-cycle step bound (`limits.torque_step_nm`), applied here as
+    # the loop applies it, and on a sample the bound or the saturation changed the torque the
+    # integrators and the adaptive estimates hold. None: neither (the paper's law).
+    torque_step_nm: Vec2 | None = None
 
 
 class _VelocityFieldController:
@@ -103,6 +107,9 @@ class _VelocityFieldController:
         self._q_prev: Vec2 | None = None
         self._dt = setup.period_s  # time since the previous sample, for the integrators
         self.xi: Vec2 = (0.0, 0.0)
+        self._step_nm = setup.torque_step_nm
+        self._tau_prev: Vec2 | None = None  # the last torque out, for the step bound
+        self.held = 0  # samples whose integrators and estimates the anti-windup held
         self.adaptive = None if setup.adaptive is None else AdaptiveCoulomb(setup.adaptive)
         self.observer = (
             None if setup.observer is None else MomentumObserver(setup.observer, setup.period_s)
@@ -119,6 +126,7 @@ class _VelocityFieldController:
     def reset(self) -> None:
         """Forget the previous sample and zero the integrators, as at start-up."""
         self._q_prev = None
+        self._tau_prev = None
         self.xi = (0.0, 0.0)
         if self.adaptive is not None:
             self.adaptive.reset()
@@ -152,15 +160,16 @@ class _VelocityFieldController:
         estimates: tuple[float, ...] = ()
         adaptive = self.adaptive
         observer = self.observer
+        gravity = self.gravity
+        signs = y = sines = (0.0, 0.0)
+        adapt_gravity = False
         if adaptive is not None:
             estimates = adaptive.estimates  # the level this sample applies
             comp, signs = adaptive.torque(self._desired(jinv, v))
             tau1 += comp[0]
             tau2 += comp[1]
-            # Updated after use, with the integrators' values of this sample (before theirs).
+            # Updated after use (below), with the integrators' values of this sample.
             y = self._adaptive_error(jac, ev, adaptive.c)
-            adaptive.update(signs, mm, y, t)
-            gravity = self.gravity
             if gravity is not None:
                 estimates = (*estimates, *gravity.estimates)
                 sines = (math.sin(q1), math.sin(q1 + q2))
@@ -168,22 +177,112 @@ class _VelocityFieldController:
                 tau1 += comp[0]
                 tau2 += comp[1]
                 # Near the contour only: during the approach the regressor hardly changes.
-                if abs(self.field.contour_error(x[0], x[1])) < gravity.s.band_m:
-                    gravity.update(sines, mm, y, t)
+                adapt_gravity = abs(self.field.contour_error(x[0], x[1])) < gravity.s.band_m
         elif observer is not None:
             estimates = d_hat = self._observed(observer, mm, g, q2, qd1, qd2, t)
             tau1 += d_hat[0]
             tau2 += d_hat[1]
 
-        self.xi = (self.xi[0] + t * ev[0], self.xi[1] + t * ev[1])
-
         lim1, lim2 = self._limit
         sat1 = min(max(tau1, -lim1), lim1)
         sat2 = min(max(tau2, -lim2), lim2)
         saturated = sat1 != tau1 or sat2 != tau2
+        step_nm = self._step_nm
+        if step_nm is not None:
+            sat1, sat2 = self._bounded(sat1, sat2, step_nm)
+        before = self._snapshot()
+        self.xi = (self.xi[0] + t * ev[0], self.xi[1] + t * ev[1])
+        self._advance()
+        if adaptive is not None:
+            adaptive.update(signs, mm, y, t)
+            if gravity is not None and adapt_gravity:
+                gravity.update(sines, mm, y, t)
+        if step_nm is not None and (sat1 != tau1 or sat2 != tau2):
+            # The arm did not get the torque the law asked for: what of this sample's updates
+            # would ask for more of it is undone, the rest kept (conditional integration).
+            self._hold_into_limits(before, (tau1 - sat1, tau2 - sat2), jinv, signs, sines)
         if observer is not None:
             observer.sent((sat1, sat2))
         return ControlStep((q1, q2), (qd1, qd2), x, xd, v, (sat1, sat2), saturated, estimates)
+
+    def _bounded(self, tau1: float, tau2: float, step_nm: Vec2) -> Vec2:
+        """The torque within the step bound from the last one, as `TorqueSlew` bounds it (the
+        first unbounded)."""
+        prev = self._tau_prev
+        if prev is not None:
+            tau1 = min(max(tau1, prev[0] - step_nm[0]), prev[0] + step_nm[0])
+            tau2 = min(max(tau2, prev[1] - step_nm[1]), prev[1] + step_nm[1])
+        self._tau_prev = (tau1, tau2)
+        return tau1, tau2
+
+    def _snapshot(self) -> tuple[Vec2, Vec2, Vec2, Vec2]:
+        """xi, the law's z, Fc_hat and dth_hat before this sample's updates."""
+        a, g = self.adaptive, self.gravity
+        zero = (0.0, 0.0)
+        return (
+            self.xi,
+            self._z_state(),
+            zero if a is None else a.fc_hat,
+            zero if g is None else g.dth,
+        )
+
+    def _hold_into_limits(
+        self,
+        before: tuple[Vec2, Vec2, Vec2, Vec2],
+        excess: Vec2,
+        jinv: Mat2,
+        signs: Vec2,
+        sines: Vec2,
+    ) -> None:
+        """Undo each update whose torque on a limited joint has the sign of what the limit cut
+        off. Their torques, to first order: z_i and Fc_hat_i s_i on joint i, J^-1 dxi and
+        Y_g ddth on both."""
+        xi0, z0, fc0, dth0 = before
+
+        def pushes(d1: float, d2: float) -> bool:
+            return d1 * excess[0] > 0.0 or d2 * excess[1] > 0.0
+
+        held = False
+        dx1, dx2 = self.xi[0] - xi0[0], self.xi[1] - xi0[1]
+        if pushes(jinv[0] * dx1 + jinv[1] * dx2, jinv[2] * dx1 + jinv[3] * dx2):
+            self.xi = xi0
+            held = True
+        z = self._z_state()
+        kept_z = (
+            z0[0] if (z[0] - z0[0]) * excess[0] > 0.0 else z[0],
+            z0[1] if (z[1] - z0[1]) * excess[1] > 0.0 else z[1],
+        )
+        if kept_z != z:
+            self._set_z(kept_z)
+            held = True
+        a = self.adaptive
+        if a is not None:
+            f = a.fc_hat
+            kept_f = (
+                fc0[0] if (f[0] - fc0[0]) * signs[0] * excess[0] > 0.0 else f[0],
+                fc0[1] if (f[1] - fc0[1]) * signs[1] * excess[1] > 0.0 else f[1],
+            )
+            if kept_f != f:
+                a.fc_hat = kept_f
+                held = True
+            g = self.gravity
+            if g is not None:
+                d4, d5 = g.dth[0] - dth0[0], g.dth[1] - dth0[1]
+                if pushes(d4 * sines[0] + d5 * sines[1], d5 * sines[1]):
+                    g.dth = dth0
+                    held = True
+        if held:
+            self.held += 1
+
+    def _z_state(self) -> Vec2:
+        """The law's joint-space integrator (the two-loop law's z); none: zero."""
+        return (0.0, 0.0)
+
+    def _set_z(self, z: Vec2) -> None:
+        """Set the law's joint-space integrator (none: nothing to set)."""
+
+    def _advance(self) -> None:
+        """Advance the law's own integrators (the two-loop law's z) by this sample."""
 
     def _observed(
         self,
@@ -306,10 +405,20 @@ class TwoLoopVFC(_VelocityFieldController):
         self._qdes: Vec2 = (0.0, 0.0)
         self._evj: Vec2 = (0.0, 0.0)
         self._z_used: Vec2 = (0.0, 0.0)
+        self._z_next: Vec2 = (0.0, 0.0)
 
     def reset(self) -> None:
         super().reset()
         self.z = (0.0, 0.0)
+
+    def _advance(self) -> None:
+        self.z = self._z_next
+
+    def _z_state(self) -> Vec2:
+        return self.z
+
+    def _set_z(self, z: Vec2) -> None:
+        self.z = z
 
     def _desired(self, jinv: Mat2, v: Vec2) -> Vec2:
         return self._qdes
@@ -356,7 +465,7 @@ class TwoLoopVFC(_VelocityFieldController):
         ev1 = qdes1 - qd1
         ev2 = qdes2 - qd2
         t = self._dt
-        self.z = (z1 + t * ev1, z2 + t * ev2)
+        self._z_next = (z1 + t * ev1, z2 + t * ev2)
         self._qdes = (qdes1, qdes2)
         self._evj = (ev1, ev2)
         self._z_used = (z1, z2)
@@ -384,6 +493,8 @@ class PassiveVFC(_VelocityFieldController):
             raise ValueError("the passive law needs its settings")
         if setup.adaptive is not None:  # its update needs a Lyapunov error this law has not
             raise ValueError("the passive law takes no adaptive Coulomb compensation")
+        if setup.torque_step_nm is not None:
+            raise ValueError("the passive law has no integrators for the anti-windup to hold")
         super().__init__(setup)
         s = setup.passive
         for x in (s.gamma, s.energy_j, s.flywheel_inertia_kgm2):
