@@ -37,6 +37,18 @@ controller:
                              # changed the torque it holds its integrators and the adaptive
                              # estimates (docs/model.md, Integrators that know the limits);
                              # inverse_dynamics and two_loop. false: the paper's law
+  velocity:
+    estimator: euler         # euler | observer. euler: (q_k - q_(k-1)) / T, the paper's;
+                             # observer: an extended state observer per joint, driven by the
+                             # acceleration the law commanded and corrected by the counts, which
+                             # keeps its noise low with coarse encoders (docs/model.md, The
+                             # velocity); inverse_dynamics and two_loop
+    bandwidth_rad_s: [250, 250]  # omega_o: the observer's error poles at exp(-omega_o T); lower
+                             # passes less of the counts' quantization and follows what the model
+                             # does not explain (friction) later; omega_o * loop.period_s < 1
+    delay_cycles: 1          # the drives apply a torque this many cycles after it is computed
+                             # (CiA 402: at the next SYNC), so the observer's acceleration is the
+                             # one commanded this many cycles before
   # Gains: a pair [a, b] means diag(a, b); a 2x2 list [[a, b], [b, d]] is a full symmetric
   # matrix. Every gain matrix must be positive definite.
   inverse_dynamics:

@@ -17,6 +17,7 @@ from ..control.fields import CircleField, VelocityField
 from ..control.friction import AdaptiveSettings, GravitySettings, ObserverSettings
 from ..control.model import ArmModel
 from ..control.passive import PassiveSettings
+from ..control.velocity import VelocitySettings
 from .field_section import contour_field_of
 from .schema import Config
 
@@ -92,6 +93,11 @@ def build_controller(
         passive=passive if c.kind == "passive" else None,
         gravity=gravity,
         torque_step_nm=cfg.limits.torque_step_nm if c.anti_windup else None,
+        velocity=(
+            VelocitySettings(c.velocity.bandwidth_rad_s, c.velocity.delay_cycles)
+            if c.velocity.estimator == "observer"
+            else None
+        ),
     )
     if c.kind == "passive":
         return PassiveVFC(setup)

@@ -51,6 +51,8 @@ def check_friction_compensation(cfg: Config) -> None:
             "the passive law has no integrators for controller.anti_windup to hold: use "
             "inverse_dynamics or two_loop, or anti_windup: false",
         )
+    if c.velocity.estimator == "observer":
+        _check_velocity_observer(cfg)
     # Only the option in use is checked: a setting of another cannot matter to this run.
     if c.friction_compensation == "adaptive":
         _check_adaptive(cfg)
@@ -92,6 +94,29 @@ def _check_observer(cfg: Config) -> None:
                 ("loop.period_s", f"{period:g} s"),
                 " must be below 1: the discrete observer oscillates or diverges beyond",
                 because=("controller.friction_compensation",),
+            )  # fmt: skip
+
+
+def _check_velocity_observer(cfg: Config) -> None:
+    c = cfg.controller
+    if c.kind == "passive":
+        source, _, key = cfg.origins.blame(["controller.velocity.estimator", "controller.kind"])
+        raise ConfigError(
+            source,
+            key,
+            "the passive law commands no joint acceleration, which the velocity observer of "
+            "controller.velocity.estimator is driven by: use inverse_dynamics or two_loop, or "
+            "estimator: euler",
+        )
+    period = cfg.loop.period_s
+    for w in c.velocity.bandwidth_rad_s:
+        if w * period >= 1.0:
+            raise order_error(
+                cfg, ("controller.velocity.bandwidth_rad_s", f"{w:g} rad/s"), "times", "times",
+                ("loop.period_s", f"{period:g} s"),
+                " must be below 1: beyond, the observer passes the counts' quantization on as the "
+                "Euler difference does, or more",
+                because=("controller.velocity.estimator",),
             )  # fmt: skip
 
 

@@ -79,6 +79,7 @@ class TwoLoopGainsConfig:
 ControllerKind = Literal["inverse_dynamics", "two_loop", "passive"]
 CONTROLLER_KINDS: tuple[str, ...] = get_args(ControllerKind)
 FrictionCompensation = Literal["viscous", "none", "adaptive", "observer"]
+VelocityEstimator = Literal["euler", "observer"]
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,15 @@ class ObserverConfig:
     delay_cycles: int = field(metadata=checks(non_negative))
 
 
+@dataclass(frozen=True)
+class VelocityConfig:
+    """How the law gets the joint velocity from the counts (docs/model.md, The velocity)."""
+
+    estimator: VelocityEstimator
+    bandwidth_rad_s: Pair = field(metadata=checks(positive))
+    delay_cycles: int = field(metadata=checks(non_negative))
+
+
 _unit_interval = Range(low=0, high=1, open_low=True, message="must be in (0, 1]")
 
 
@@ -125,6 +135,7 @@ class ControllerConfig:
     kind: ControllerKind
     friction_compensation: FrictionCompensation
     anti_windup: bool
+    velocity: VelocityConfig
     inverse_dynamics: InverseDynamicsGainsConfig
     two_loop: TwoLoopGainsConfig
     adaptive: AdaptiveConfig

@@ -24,6 +24,7 @@ from .friction import (
 )
 from .model import ArmModel, Mat2, ModelTerms, SingularJacobianError, Vec2, inv2
 from .passive import Coupling, PassiveSettings, coupling, kinetic_energy
+from .velocity import VelocityObserver, VelocitySettings
 
 TWO_PI = 2.0 * math.pi
 
@@ -86,6 +87,7 @@ class ControllerSetup:
     # the loop applies it, and on a sample the bound or the saturation changed the torque the
     # integrators and the adaptive estimates hold. None: neither (the paper's law).
     torque_step_nm: Vec2 | None = None
+    velocity: VelocitySettings | None = None  # the velocity observer; None: Euler's difference
 
 
 class _VelocityFieldController:
@@ -110,6 +112,9 @@ class _VelocityFieldController:
         self._step_nm = setup.torque_step_nm
         self._tau_prev: Vec2 | None = None  # the last torque out, for the step bound
         self.held = 0  # samples whose integrators and estimates the anti-windup held
+        self.velocity = (
+            None if setup.velocity is None else VelocityObserver(setup.velocity, setup.period_s)
+        )
         self.adaptive = None if setup.adaptive is None else AdaptiveCoulomb(setup.adaptive)
         self.observer = (
             None if setup.observer is None else MomentumObserver(setup.observer, setup.period_s)
@@ -128,6 +133,8 @@ class _VelocityFieldController:
         self._q_prev = None
         self._tau_prev = None
         self.xi = (0.0, 0.0)
+        if self.velocity is not None:
+            self.velocity.reset()
         if self.adaptive is not None:
             self.adaptive.reset()
         if self.observer is not None:
@@ -203,6 +210,13 @@ class _VelocityFieldController:
             self._hold_into_limits(before, (tau1 - sat1, tau2 - sat2), jinv, signs, sines)
         if observer is not None:
             observer.sent((sat1, sat2))
+        velocity = self.velocity
+        if velocity is not None:
+            # The acceleration the torque sent asks of the model's arm: u, less what the
+            # limits cut, through M^-1.
+            mi = inv2(mm)
+            c1, c2 = sat1 - tau1, sat2 - tau2
+            velocity.commanded((u1 + mi[0] * c1 + mi[1] * c2, u2 + mi[2] * c1 + mi[3] * c2))
         return ControlStep((q1, q2), (qd1, qd2), x, xd, v, (sat1, sat2), saturated, estimates)
 
     def _bounded(self, tau1: float, tau2: float, step_nm: Vec2) -> Vec2:
@@ -311,7 +325,9 @@ class _VelocityFieldController:
         q1 = counts[0] * self._rad_per_count[0]
         q2 = counts[1] * self._rad_per_count[1]
         prev = self._q_prev
-        if prev is None:
+        if self.velocity is not None:
+            qd1, qd2 = self.velocity.estimate((q1, q2), t)
+        elif prev is None:
             qd1 = qd2 = 0.0
         else:
             qd1 = (q1 - prev[0]) / t
@@ -495,6 +511,8 @@ class PassiveVFC(_VelocityFieldController):
             raise ValueError("the passive law takes no adaptive Coulomb compensation")
         if setup.torque_step_nm is not None:
             raise ValueError("the passive law has no integrators for the anti-windup to hold")
+        if setup.velocity is not None:
+            raise ValueError("the passive law commands no acceleration for the velocity observer")
         super().__init__(setup)
         s = setup.passive
         for x in (s.gamma, s.energy_j, s.flywheel_inertia_kgm2):

@@ -1,0 +1,134 @@
+"""`controller.velocity.estimator: observer`: the joint velocity from an extended state observer
+driven by the commanded acceleration (docs/model.md, The velocity)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import CONFIGS
+from vfc_hil.cli.main import main
+from vfc_hil.config import ConfigError, load_config
+from vfc_hil.control.velocity import VelocityObserver, VelocitySettings, observer_gains
+
+T = 0.0025
+ROBUST = str(CONFIGS / "arm-robust.yaml")
+
+
+@pytest.mark.parametrize("bandwidth", [50.0, 250.0, 390.0])
+def test_the_gains_put_the_three_error_poles_at_exp_minus_omega_t(bandwidth: float) -> None:
+    l1, l2, l3 = observer_gains(T, bandwidth)
+    f = np.array([[1.0, T, 0.5 * T * T], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
+    error = (np.eye(3) - np.array([[l1], [l2], [l3]]) @ np.array([[1.0, 0.0, 0.0]])) @ f
+    # The characteristic polynomial, not the eigenvalues: a triple root's computed values
+    # scatter by the cube root of rounding.
+    pole = math.exp(-bandwidth * T)
+    np.testing.assert_allclose(np.poly(error), np.poly([pole, pole, pole]), atol=1e-12)
+
+
+def motion(k: int) -> tuple[float, float, float]:
+    """q, qd, qdd of a joint swinging at 1 Hz, 0.2 rad: the acceleration a law would command."""
+    w = 2 * math.pi
+    t = k * T
+    return 0.2 * math.sin(w * t), 0.2 * w * math.cos(w * t), -0.2 * w * w * math.sin(w * t)
+
+
+def observe(
+    counts_per_rev: float, delay: int, told: int, bandwidth: float = 250.0, n: int = 2000
+) -> tuple[float, float]:
+    """RMS velocity error (rad/s) of the observer and of the Euler difference over the last
+    half of n samples, the acceleration acting `delay` cycles after it is commanded and the
+    observer told `told`."""
+    obs = VelocityObserver(VelocitySettings((bandwidth, bandwidth), told), T)
+    step = 2 * math.pi / counts_per_rev
+    errors, euler = [], []
+    prev = None
+    for k in range(n):
+        q, qd, _ = motion(k)
+        measured = math.floor(q / step) * step
+        est = obs.estimate((measured, measured), T)
+        # The acceleration commanded now is the one that acts over [k + delay, k + delay + 1].
+        # Over an interval the motion's mean acceleration is what moves the joint.
+        a = (motion(k + delay + 1)[1] - motion(k + delay)[1]) / T
+        obs.commanded((a, a))
+        if k >= n // 2:
+            errors.append(est[0] - qd)
+            if prev is not None:
+                euler.append((measured - prev) / T - qd)
+        prev = measured
+    return float(np.sqrt(np.mean(np.square(errors)))), float(np.sqrt(np.mean(np.square(euler))))
+
+
+def test_with_fine_encoders_and_the_delay_told_it_follows_the_motion_without_lag() -> None:
+    """Euler's difference is the velocity half a period before (7 mrad/s rms here); what is
+    left of the observer's is the acceleration's change within a period."""
+    rms, euler = observe(1e12, delay=1, told=1)
+    assert euler > 5e-3
+    assert rms < 1e-4
+
+
+@pytest.mark.parametrize(("bandwidth", "quieter"), [(250.0, 2.5), (100.0, 6.0)])
+def test_with_coarse_encoders_it_is_quieter_than_euler(bandwidth: float, quieter: float) -> None:
+    """16,000 counts a revolution: the Euler difference's step is 0.157 rad/s."""
+    rms, euler = observe(16_000, delay=1, told=1, bandwidth=bandwidth)
+    assert euler > 0.03
+    assert rms < euler / quieter
+
+
+def test_a_delay_it_is_not_told_is_the_unexplained_acceleration_it_follows() -> None:
+    """Told 1 cycle, the arm 3: what the command does not explain the observer's third state
+    takes up, within its bandwidth: an error under a thousandth of the motion's 1.26 rad/s."""
+    right, _ = observe(1e12, delay=3, told=3)
+    wrong, _ = observe(1e12, delay=3, told=1)
+    assert right < 1e-4
+    assert right < wrong < 1e-3
+
+
+def test_the_first_sample_is_at_rest_as_euler_has_it() -> None:
+    obs = VelocityObserver(VelocitySettings((250.0, 250.0), 1), T)
+    assert obs.estimate((0.3, 1.2), T) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("sets", "keys"),
+    [
+        (["controller.velocity.bandwidth_rad_s=[250, 400]"], ["bandwidth_rad_s", "period_s"]),
+        (["controller.kind=passive"], ["controller.velocity.estimator", "passive"]),
+    ],
+)
+def test_a_setting_it_cannot_take_is_refused_naming_the_keys(
+    sets: list[str], keys: list[str]
+) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_config(None, ["controller.velocity.estimator=observer", *sets])
+    for key in keys:
+        assert key in str(err.value)
+
+
+@pytest.mark.parametrize("estimator", ["observer", "euler"])
+def test_encoders_of_16000_counts_run_under_a_millimetre_with_it(
+    tmp_path: Path, estimator: str
+) -> None:
+    """One count of joint 1 moves the tip by up to 0.35 mm; with the Euler difference the
+    torque rides the step bound and the error is several millimetres. The observer's bandwidth
+    100 rad/s, for these encoders (docs/model.md, The velocity)."""
+    argv = ["simulate", "-c", ROBUST, "--out", str(tmp_path / "run"), "--no-figures"]
+    for item in (
+        "plant.encoder_counts_per_rev=[16000,10240]",
+        "controller.anti_windup=true",
+        f"controller.velocity.estimator={estimator}",
+        "controller.velocity.bandwidth_rad_s=[100, 100]",
+    ):
+        argv += ["--set", item]
+    code = main(argv)
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    peak = s["contour_error_m"]["peak_abs_ss"]
+    if estimator == "observer":
+        assert code == 0, s["stop_reason"]
+        assert peak < 1e-3  # measured 0.33 mm
+    else:
+        assert s["outcome"] != "completed" or peak > 2e-3
