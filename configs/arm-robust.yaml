@@ -1,15 +1,16 @@
 # yaml-language-server: $schema=config.schema.json
-# The paper's experiment made robust: adaptive Coulomb friction and an adaptive gravity correction
+# The paper's experiment made robust: for an arm that is not the model
 #
 # configs/arm.yaml with the two-loop law, controller.friction_compensation: adaptive and the
 # gravity correction on (controller.adaptive.two_loop.gravity_gain): the controller is told
 # neither the Coulomb levels nor any error of its model; it estimates each joint's Coulomb
-# level and the error of the model's gravity parameters th4, th5 on line (estimates.csv) with
-# the gravity's own regressor. The best option of the robustness suite (vfc-hil sweep --suite
-# robustness --config arm-robust; README, Sweeps and robustness, for the table): 0.11 mm
-# nominal, 0.13 mm with the model 20 % light on link 2, 0.34 mm with everything at its worst
-# (the issue's target, 0.5 mm, met; also over 40 s and a 60 s run's fourth lap; docs/model.md,
-# The adaptive gravity correction).
+# level, the error of the model's gravity parameters th4, th5 and a dry friction level by joint
+# position (ripple) on line (estimates.csv). The integrators hold what a limit cut
+# (controller.anti_windup) and the velocity comes from an observer (controller.velocity).
+# The recommended option: 0.10 mm nominal, 0.38 mm at the robustness suite's worst (vfc-hil
+# sweep --suite robustness --config arm-robust), and every plant of the box of plants completes
+# (vfc-hil sweep --suite robustness-box --config arm-robust --duration 45 --set
+# run.steady_state_from_s=15: median 0.85 mm, worst 15.7 mm; docs/results.md, The box of plants).
 #
 #   vfc-hil simulate --config arm-robust.yaml
 #   vfc-hil run --config arm-robust.yaml --lockstep
@@ -31,6 +32,13 @@ controller:
   kind: two_loop             # the two-loop law: the inverse-dynamics one rings with 2 periods
                              # of actuation delay once it adapts (docs/model.md)
   friction_compensation: adaptive
+  anti_windup: true          # what a limit cut is not integrated or adapted to: without, the
+                             # stiff inner loop wound up on 29 of the box's 97 plants and stopped
+                             # (docs/model.md, Integrators that know the limits)
+  velocity:
+    estimator: observer      # the velocity from an observer driven by the commanded acceleration:
+    bandwidth_rad_s: [250, 250]  # with the anti-windup, every plant of the box completes
+                             # (docs/model.md, The velocity; 100 for 16,000-count encoders)
   inverse_dynamics:
     kp: [2000, 2000]
     kv: [20, 20]
@@ -54,6 +62,7 @@ controller:
                              # nearer its value at the first reversal (measured, docs/model.md)
       integral_weight: 30    # c in y = e_v + c z, below min eig kv
       gravity_gain: [60, 5]  # Gamma_g for dth4, dth5
+      position_gain: [1000, 5]  # Gamma_p: dry friction levels by joint position (ripple)
 
 loop:
   period_s: 0.0025

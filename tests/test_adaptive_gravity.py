@@ -44,8 +44,8 @@ COMBINED = (
 # Measured (20 s, one whole lap from 5 s, the drives enabled with the gravity hold torque):
 # peak and rms |e_C| [m], torque steps [N m].
 MEASURED: dict[str, dict[str, Any]] = {
-    "nominal": {"peak": 0.1065e-3, "rms": 0.01766e-3, "max": (1.55, 0.39), "p99": (0.9, 0.08)},
-    "combined": {"peak": 0.3613e-3, "rms": 0.09641e-3, "max": (5.0, 0.5), "p99": (5.0, 0.5)},
+    "nominal": {"peak": 0.0985e-3, "rms": 0.01074e-3, "max": (1.05, 0.41), "p99": (0.45, 0.04)},
+    "combined": {"peak": 0.3840e-3, "rms": 0.09942e-3, "max": (5.0, 0.5), "p99": (5.0, 0.5)},
 }
 SETTINGS = GravitySettings(gain=(60.0, 5.0), max_nm=(19.0, 0.9), band_m=0.001)
 
@@ -112,7 +112,9 @@ def test_off_by_default_and_its_bounds_follow_the_model() -> None:
     assert plain.estimate_names == ("fc_hat1", "fc_hat2")
     robust = build_controller(load_config(ROBUST))
     assert robust.gravity is not None
-    assert robust.estimate_names == ("fc_hat1", "fc_hat2", "dth4_hat", "dth5_hat")
+    assert robust.estimate_names == (
+        "fc_hat1", "fc_hat2", "dth4_hat", "dth5_hat", "fc_pos1", "fc_pos2",
+    )  # fmt: skip
     m = robust.model
     assert robust.gravity.s.max_nm == (0.5 * m.th4, 0.5 * m.th5)
     assert robust.gravity.s.gain == (60.0, 5.0)
@@ -172,7 +174,9 @@ def test_the_estimates_are_logged_and_the_gravity_one_holds_the_model_error(
 ) -> None:
     est = read_estimates(runs["combined"] / FILENAME)
     assert est is not None
-    assert list(est) == ["t", "cycle", "fc_hat1", "fc_hat2", "dth4_hat", "dth5_hat"]
+    assert list(est) == [
+        "t", "cycle", "fc_hat1", "fc_hat2", "dth4_hat", "dth5_hat", "fc_pos1", "fc_pos2",
+    ]  # fmt: skip
     samples = read_samples(runs["combined"] / "samples.csv")
     assert est["t"].size == samples["t"].size
     # Zero until the tip is within 1 mm of the contour (the approach), then the error of th4

@@ -154,7 +154,14 @@ CORNER_04 = [
 def test_a_box_plant_that_stopped_the_robust_option_completes_with_it(
     tmp_path: Path, anti_windup: bool
 ) -> None:
-    sets = [*CORNER_04, f"controller.anti_windup={str(anti_windup).lower()}", "run.duration_s=10"]
+    sets = [
+        *CORNER_04,
+        f"controller.anti_windup={str(anti_windup).lower()}",
+        # The anti-windup alone: arm-robust's other two remedies off.
+        "controller.velocity.estimator=euler",
+        "controller.adaptive.two_loop.position_gain=[0, 0]",
+        "run.duration_s=10",
+    ]
     argv = ["simulate", "-c", ROBUST, "--out", str(tmp_path / "run"), "--no-figures"]
     for item in sets:
         argv += ["--set", item]

@@ -33,8 +33,7 @@ FIRST_LINES = [
      "viscous compensation"),
     ("arm-passive-observer", "The paper's experiment with passive velocity field control and a "
      "momentum observer"),
-    ("arm-robust", "The paper's experiment made robust: adaptive Coulomb friction and an "
-     "adaptive gravity correction"),
+    ("arm-robust", "The paper's experiment made robust: for an arm that is not the model"),
     ("arm-socketcan", "arm.yaml over SocketCAN (vcan0), the simulated arm in its own process "
      "(firmware-sim)"),
     ("ellipse", "The paper's task on an ellipse turned 30 degrees, CICESE arm on an in-process "

@@ -131,4 +131,24 @@ def test_encoders_of_16000_counts_run_under_a_millimetre_with_it(
         assert code == 0, s["stop_reason"]
         assert peak < 1e-3  # measured 0.33 mm
     else:
-        assert s["outcome"] != "completed" or peak > 2e-3
+        # Stopped, never settled within run.settle_band_m (no steady state), or far off.
+        assert s["outcome"] != "completed" or peak is None or peak > 2e-3
+
+
+def test_lockstep_run_with_the_robust_options_equals_simulate(tmp_path: Path) -> None:
+    """The observer, the anti-windup and the levels by position run in the service's loop as
+    offline: samples and estimates bit for bit (the levels' band wide enough that they adapt
+    within the short run)."""
+    from tests.test_run import assert_lockstep_equals_simulate
+
+    args = ("--set", "controller.friction_compensation=adaptive",
+            "--set", "controller.kind=two_loop",
+            "--set", "controller.anti_windup=true",
+            "--set", "controller.velocity.estimator=observer",
+            "--set", "controller.adaptive.two_loop.position_gain=[1000, 5]",
+            "--set", "controller.adaptive.position_band_m=1",
+            "--set", "run.duration_s=1")  # fmt: skip
+    _, sim_dir = assert_lockstep_equals_simulate(tmp_path, *args)
+    est = (sim_dir / "estimates.csv").read_text().splitlines()
+    assert est[0].endswith("fc_pos1,fc_pos2")
+    assert any(float(row.split(",")[-2]) != 0.0 for row in est[1:])  # the levels did adapt

@@ -78,6 +78,13 @@ controller:
                              # contour the regressor hardly changes and the estimate would take
                              # what the Coulomb estimate has not reached yet, then be wrong at
                              # the first reversal (measured: docs/model.md)
+    # With a law's position_gain above zero, each joint's dry friction level also varies with
+    # its position (seal or gear ripple, a tight spot): position_bins levels a revolution,
+    # linearly interpolated, added to Fc_hat and adapted with the same error y (docs/model.md,
+    # Friction that varies with position).
+    position_bins: 360       # levels a revolution per joint: 1 degree apart
+    position_max_nm: [40, 10]  # the projection: each level within +- this [N m]
+    position_band_m: 0.001   # they adapt only while |e_C| is below this, as gravity_band_m
     # Fc_hat' = gain * s . M^-1 y, y the law's error (docs/model.md): units differ by law. A
     # larger gain converges sooner (these: within 5 % in 2 to 5 s) and reacts more to the
     # mismatch at each reversal; per joint, because M^-1 is about 25 times larger on joint 2.
@@ -86,11 +93,13 @@ controller:
     inverse_dynamics:
       gain: [6000, 15]       # N^2 s^2, per joint; y = J^T (v - xd + c xi)
       integral_weight: 15    # c [1/s], weight of xi in y; 0 <= c < the smallest eigenvalue of kv
-      gravity_gain: [0, 0]   # Gamma_g (as gain) of the gravity correction, below; 0: none
+      gravity_gain: [0, 0]   # Gamma_g (as gain) of the gravity correction, above; 0: none
+      position_gain: [0, 0]  # Gamma_p (as gain) of the levels by position, above; 0: none
     two_loop:
       gain: [40, 0.2]        # N^2 m^2 s^2, per joint; y = qd_des - qd + c z
       integral_weight: 20    # c [1/s], weight of z in y; 0 <= c < the smallest eigenvalue of kv
-      gravity_gain: [0, 0]   # Gamma_g (as gain) of the gravity correction, below; 0: none
+      gravity_gain: [0, 0]   # Gamma_g (as gain) of the gravity correction, above; 0: none
+      position_gain: [0, 0]  # Gamma_p (as gain) of the levels by position, above; 0: none
   # friction_compensation: observer. A generalized-momentum observer estimates the joint torque
   # the model leaves out (Coulomb friction, a model error) and the controller adds it.
   observer:

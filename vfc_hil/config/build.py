@@ -14,7 +14,12 @@ from ..control.controllers import (
     TwoLoopVFC,
 )
 from ..control.fields import CircleField, VelocityField
-from ..control.friction import AdaptiveSettings, GravitySettings, ObserverSettings
+from ..control.friction import (
+    AdaptiveSettings,
+    GravitySettings,
+    ObserverSettings,
+    PositionLevelSettings,
+)
 from ..control.model import ArmModel
 from ..control.passive import PassiveSettings
 from ..control.velocity import VelocitySettings
@@ -72,6 +77,14 @@ def build_controller(
             max_nm=(bound * abs(model.th4), bound * abs(model.th5)),
             band_m=a.gravity_band_m,
         )
+    position = None
+    if comp == "adaptive" and any(x > 0.0 for x in law.position_gain):
+        position = PositionLevelSettings(
+            bins=a.position_bins,
+            gain=law.position_gain,
+            max_nm=a.position_max_nm,
+            band_m=a.position_band_m,
+        )
     o = c.observer
     observer = ObserverSettings(bandwidth_rad_s=o.bandwidth_rad_s, delay_cycles=o.delay_cycles)
     p = c.passive
@@ -93,6 +106,7 @@ def build_controller(
         passive=passive if c.kind == "passive" else None,
         gravity=gravity,
         torque_step_nm=cfg.limits.torque_step_nm if c.anti_windup else None,
+        position=position,
         velocity=(
             VelocitySettings(c.velocity.bandwidth_rad_s, c.velocity.delay_cycles)
             if c.velocity.estimator == "observer"

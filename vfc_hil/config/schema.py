@@ -89,6 +89,7 @@ class AdaptiveLawConfig:
     gain: Pair = field(metadata=checks(positive))
     integral_weight: float = field(metadata=checks(non_negative))
     gravity_gain: Pair = field(metadata=checks(non_negative))
+    position_gain: Pair = field(metadata=checks(non_negative))
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,9 @@ class AdaptiveConfig:
     initial_nm: Pair = field(metadata=checks(non_negative))
     gravity_max_fraction: float = field(metadata=checks(positive))
     gravity_band_m: float = field(metadata=checks(positive))
+    position_bins: int = field(metadata=checks(positive))
+    position_max_nm: Pair = field(metadata=checks(positive))
+    position_band_m: float = field(metadata=checks(positive))
     inverse_dynamics: AdaptiveLawConfig
     two_loop: AdaptiveLawConfig
 

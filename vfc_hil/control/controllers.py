@@ -21,6 +21,8 @@ from .friction import (
     GravitySettings,
     MomentumObserver,
     ObserverSettings,
+    PositionLevels,
+    PositionLevelSettings,
 )
 from .model import ArmModel, Mat2, ModelTerms, SingularJacobianError, Vec2, inv2
 from .passive import Coupling, PassiveSettings, coupling, kinetic_energy
@@ -88,6 +90,7 @@ class ControllerSetup:
     # integrators and the adaptive estimates hold. None: neither (the paper's law).
     torque_step_nm: Vec2 | None = None
     velocity: VelocitySettings | None = None  # the velocity observer; None: Euler's difference
+    position: PositionLevelSettings | None = None  # with adaptive: levels by joint position too
 
 
 class _VelocityFieldController:
@@ -124,9 +127,17 @@ class _VelocityFieldController:
             if setup.gravity is None or self.adaptive is None
             else AdaptiveGravity(setup.gravity)
         )
+        self.levels = (
+            None
+            if setup.position is None or self.adaptive is None
+            else PositionLevels(setup.position)
+        )
         estimator = self.adaptive or self.observer
         names: tuple[str, ...] = () if estimator is None else estimator.names
-        self.estimate_names = names if self.gravity is None else names + self.gravity.names
+        for extra in (self.gravity, self.levels):
+            if extra is not None:
+                names += extra.names
+        self.estimate_names = names
 
     def reset(self) -> None:
         """Forget the previous sample and zero the integrators, as at start-up."""
@@ -135,6 +146,8 @@ class _VelocityFieldController:
         self.xi = (0.0, 0.0)
         if self.velocity is not None:
             self.velocity.reset()
+        if self.levels is not None:
+            self.levels.reset()
         if self.adaptive is not None:
             self.adaptive.reset()
         if self.observer is not None:
@@ -169,7 +182,7 @@ class _VelocityFieldController:
         observer = self.observer
         gravity = self.gravity
         signs = y = sines = (0.0, 0.0)
-        adapt_gravity = False
+        adapt_gravity = adapt_levels = False
         if adaptive is not None:
             estimates = adaptive.estimates  # the level this sample applies
             comp, signs = adaptive.torque(self._desired(jinv, v))
@@ -185,6 +198,13 @@ class _VelocityFieldController:
                 tau2 += comp[1]
                 # Near the contour only: during the approach the regressor hardly changes.
                 adapt_gravity = abs(self.field.contour_error(x[0], x[1])) < gravity.s.band_m
+            levels = self.levels
+            if levels is not None:
+                comp = levels.torque((q1, q2), signs)
+                estimates = (*estimates, *levels.applied)
+                tau1 += comp[0]
+                tau2 += comp[1]
+                adapt_levels = abs(self.field.contour_error(x[0], x[1])) < levels.s.band_m
         elif observer is not None:
             estimates = d_hat = self._observed(observer, mm, g, q2, qd1, qd2, t)
             tau1 += d_hat[0]
@@ -204,6 +224,9 @@ class _VelocityFieldController:
             adaptive.update(signs, mm, y, t)
             if gravity is not None and adapt_gravity:
                 gravity.update(sines, mm, y, t)
+            if self.levels is not None and adapt_levels:
+                cut = (0.0, 0.0) if step_nm is None else (tau1 - sat1, tau2 - sat2)
+                self.levels.update((q1, q2), signs, mm, y, t, cut)
         if step_nm is not None and (sat1 != tau1 or sat2 != tau2):
             # The arm did not get the torque the law asked for: what of this sample's updates
             # would ask for more of it is undone, the rest kept (conditional integration).

@@ -213,3 +213,76 @@ class MomentumObserver:
         sent.append(tau)
         if len(sent) > self.delay + 1:
             del sent[0]
+
+
+@dataclass(frozen=True)
+class PositionLevelSettings:
+    """The dry friction levels by joint position (`controller.adaptive.position_*`)."""
+
+    bins: int  # levels a revolution, per joint
+    gain: Vec2  # Gamma_p, per joint
+    max_nm: Vec2  # the projection's bound on each level's magnitude
+    band_m: float  # adapts only while the tip is within this distance of the contour
+
+
+class PositionLevels:
+    """tau_p,i = L_i(q_i) s_i: each joint's dry friction level, beyond Fc_hat_i, as a function
+    of its position, linear between `bins` levels a revolution; L_i' = Gamma_p,i s_i
+    phi(q_i) (M^-1 y)_i, projected onto |L| <= max.
+
+    A level that varies with position (a seal's or gear's ripple, a tight spot) is a Coulomb
+    level whose regressor is s_i phi(q_i), phi the interpolation's two weights: the update is
+    the Coulomb one's with it, and the same argument bounds it (docs/model.md, Friction that
+    varies with position). Near a joint's reversal, where it is slow whatever the lap, the
+    levels take up some of the Stribeck friction's excess too.
+    """
+
+    names: tuple[str, str] = ("fc_pos1", "fc_pos2")  # estimates.csv: the level applied
+
+    def __init__(self, settings: PositionLevelSettings) -> None:
+        if settings.bins < 1:
+            raise ValueError("the position levels need at least one bin a revolution")
+        if not all(x >= 0.0 for x in settings.gain) or not all(x > 0.0 for x in settings.max_nm):
+            raise ValueError("position level gains must be >= 0 and their bounds positive")
+        self.s = settings
+        self._per_rad = settings.bins / (2.0 * math.pi)
+        self.levels: tuple[list[float], list[float]] = ([], [])
+        self.applied: Vec2 = (0.0, 0.0)
+        self.reset()
+
+    def reset(self) -> None:
+        n = self.s.bins
+        self.levels = ([0.0] * n, [0.0] * n)
+        self.applied = (0.0, 0.0)
+
+    def _at(self, q: float) -> tuple[int, int, float]:
+        """The two bins about q and the weight of the second."""
+        u = (q * self._per_rad) % self.s.bins
+        i = int(u)
+        n = self.s.bins
+        return i % n, (i + 1) % n, u - i
+
+    def torque(self, q: Vec2, signs: Vec2) -> Vec2:
+        """The levels at q, applied in the smooth signs the Coulomb estimate uses."""
+        out = []
+        for j in (0, 1):
+            i, k, f = self._at(q[j])
+            lv = self.levels[j]
+            out.append((1.0 - f) * lv[i] + f * lv[k])
+        self.applied = (out[0], out[1])
+        return (out[0] * signs[0], out[1] * signs[1])
+
+    def update(self, q: Vec2, signs: Vec2, mass: Mat2, y: Vec2, dt: float, excess: Vec2) -> None:
+        """One Euler step of the update at the two bins about each joint's position, then the
+        projection. A joint whose torque a limit cut (`excess`, what was cut: zero if none)
+        keeps the levels whose change would ask more of it."""
+        w = _minv_y(mass, y)
+        for j in (0, 1):
+            step = dt * self.s.gain[j] * signs[j] * w[j]
+            if step * signs[j] * excess[j] > 0.0:
+                continue
+            i, k, f = self._at(q[j])
+            lv = self.levels[j]
+            m = self.s.max_nm[j]
+            lv[i] = _clamp(lv[i] + step * (1.0 - f), -m, m)
+            lv[k] = _clamp(lv[k] + step * f, -m, m)

@@ -4,7 +4,8 @@ and the passive law's flywheel (its speed qd_f, rad/s; the augmented energy and 
 Written by the sample log (`SampleLog(..., estimates=...)`) with samples.csv, a row for each of
 its rows, flushed with them; only for a controller that estimates (`controller.friction_
 compensation` adaptive or observer, with the adaptive gravity correction its dth4_hat and
-dth5_hat after fc_hat; or `controller.kind` passive). Floats are written with `repr`, as in
+dth5_hat after fc_hat, then the levels by position applied, fc_pos1 and fc_pos2; or
+`controller.kind` passive). Floats are written with `repr`, as in
 samples.csv.
 """
 
@@ -18,7 +19,7 @@ import numpy.typing as npt
 
 from ..config import Config
 from ..control.controllers import PassiveVFC
-from ..control.friction import AdaptiveCoulomb, AdaptiveGravity, MomentumObserver
+from ..control.friction import AdaptiveCoulomb, AdaptiveGravity, MomentumObserver, PositionLevels
 from .layout import ESTIMATES_FILENAME
 
 FILENAME = ESTIMATES_FILENAME
@@ -28,13 +29,16 @@ NAMES = {"adaptive": AdaptiveCoulomb.names, "observer": MomentumObserver.names}
 
 def estimate_names(cfg: Config) -> tuple[str, ...]:
     """The estimate columns of a run of `cfg`; () when its controller estimates nothing. The
-    adaptive gravity correction's come after the Coulomb levels'; the passive law adds its
+    adaptive gravity correction's come after the Coulomb levels', the levels by position's
+    after those (as `Controller.estimate_names`); the passive law adds its
     flywheel's state after the friction compensation's (PassiveVFC)."""
     c = cfg.controller
     names: tuple[str, ...] = NAMES.get(c.friction_compensation, ())
     law = c.adaptive.inverse_dynamics if c.kind == "inverse_dynamics" else c.adaptive.two_loop
     if c.friction_compensation == "adaptive" and any(x > 0.0 for x in law.gravity_gain):
         names = names + AdaptiveGravity.names
+    if c.friction_compensation == "adaptive" and any(x > 0.0 for x in law.position_gain):
+        names = names + PositionLevels.names
     return (*names, *PassiveVFC.names) if c.kind == "passive" else names
 
 

@@ -733,8 +733,13 @@ def friction_estimates_figure(
     the value an adaptive estimate should reach and the band an observer's should swing over."""
     fig = _new_figure(TWO_PANEL_FIG_SIZE_IN)
     axes = fig.subplots(2, 1, sharex=True)
-    # One panel a joint: the gravity correction's dth_hat (a model parameter's) are in the CSV.
-    names = [n for n in estimates if n not in ("t", "cycle") and not n.startswith("dth")]
+    # One panel a joint: the gravity correction's dth_hat (a model parameter's) are in the CSV;
+    # the levels by position are drawn on the Coulomb level they add to.
+    names = [
+        n
+        for n in estimates
+        if n not in ("t", "cycle") and not n.startswith("dth") and not n.startswith("fc_pos")
+    ]
     adaptive = all(n.startswith("fc_hat") for n in names)
     for joint, (ax, name) in enumerate(zip(axes, names, strict=False)):
         ax.set_label(name)
@@ -749,6 +754,15 @@ def friction_estimates_figure(
                     label=f"plant's Fc {levels[joint]:g} N m" if sign > 0 else None,
                 )
         ax.plot(estimates["t"], estimates[name], linewidth=LINE_WIDTH, color=RUN_COLORS[0])
+        by_position = estimates.get(f"fc_pos{joint + 1}")
+        if adaptive and by_position is not None:
+            ax.plot(
+                estimates["t"],
+                estimates[name] + by_position,
+                linewidth=LINE_WIDTH,
+                color=RUN_COLORS[1],
+                label="with the level by position",
+            )
         symbol = "\\hat{F}_{c" if adaptive else "\\hat{d}_{"
         _style(ax, "time t [s]" if joint else "", f"${symbol}{joint + 1}}}$ [N m]")
         _legend(ax)
