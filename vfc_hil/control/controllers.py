@@ -86,8 +86,8 @@ class ControllerSetup:
     passive: PassiveSettings | None = None  # the passive law's (PassiveVFC only)
     gravity: GravitySettings | None = None  # with adaptive: the gravity parameters' error too
     # Anti-windup: the torque's per-cycle step bound (`limits.torque_step_nm`), applied here as
-    # the loop applies it, and on a sample the bound or the saturation changed the torque the
-    # integrators and the adaptive estimates hold. None: neither (the paper's law).
+    # the loop applies it, and on a sample the bound or the saturation changed the torque, the
+    # updates that would ask more of a limited joint are undone. None: neither (the paper's law).
     torque_step_nm: Vec2 | None = None
     velocity: VelocitySettings | None = None  # the velocity observer; None: Euler's difference
     position: PositionLevelSettings | None = None  # with adaptive: levels by joint position too
@@ -114,7 +114,7 @@ class _VelocityFieldController:
         self.xi: Vec2 = (0.0, 0.0)
         self._step_nm = setup.torque_step_nm
         self._tau_prev: Vec2 | None = None  # the last torque out, for the step bound
-        self.held = 0  # samples whose integrators and estimates the anti-windup held
+        self.held = 0  # samples of which the anti-windup undid an update
         self.velocity = (
             None if setup.velocity is None else VelocityObserver(setup.velocity, setup.period_s)
         )
@@ -217,7 +217,7 @@ class _VelocityFieldController:
         step_nm = self._step_nm
         if step_nm is not None:
             sat1, sat2 = self._bounded(sat1, sat2, step_nm)
-        before = self._snapshot()
+        before = None if step_nm is None else self._snapshot()
         self.xi = (self.xi[0] + t * ev[0], self.xi[1] + t * ev[1])
         self._advance()
         if adaptive is not None:
@@ -227,7 +227,7 @@ class _VelocityFieldController:
             if self.levels is not None and adapt_levels:
                 cut = (0.0, 0.0) if step_nm is None else (tau1 - sat1, tau2 - sat2)
                 self.levels.update((q1, q2), signs, mm, y, t, cut)
-        if step_nm is not None and (sat1 != tau1 or sat2 != tau2):
+        if before is not None and (sat1 != tau1 or sat2 != tau2):
             # The arm did not get the torque the law asked for: what of this sample's updates
             # would ask for more of it is undone, the rest kept (conditional integration).
             self._hold_into_limits(before, (tau1 - sat1, tau2 - sat2), jinv, signs, sines)
@@ -273,7 +273,7 @@ class _VelocityFieldController:
     ) -> None:
         """Undo each update whose torque on a limited joint has the sign of what the limit cut
         off. Their torques, to first order: z_i and Fc_hat_i s_i on joint i, J^-1 dxi and
-        Y_g ddth on both."""
+        Y_g ddth on both (the levels by position keep theirs in their own update)."""
         xi0, z0, fc0, dth0 = before
 
         def pushes(d1: float, d2: float) -> bool:

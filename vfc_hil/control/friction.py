@@ -2,8 +2,10 @@
 
 Both add a torque to what a velocity field controller computes (docs/model.md, Friction
 compensation without Fc): `AdaptiveCoulomb` estimates each joint's Coulomb level and applies it
-smoothly in the sign of the desired joint velocity, `MomentumObserver` estimates the torque the
-model leaves out (friction and model error) from the generalized momentum, and feeds it back.
+smoothly in the sign of the desired joint velocity (with `AdaptiveGravity` and `PositionLevels`
+beside it: the gravity parameters' error, and the level's variation with the joint's position),
+`MomentumObserver` estimates the torque the model leaves out (friction and model error) from the
+generalized momentum, and feeds it back.
 Plain floats, as the controllers: they run on the loop's path every cycle.
 """
 
