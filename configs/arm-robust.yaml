@@ -7,10 +7,10 @@
 # level, the error of the model's gravity parameters th4, th5 and a dry friction level by joint
 # position (ripple) on line (estimates.csv). The integrators hold what a limit cut
 # (controller.anti_windup) and the velocity comes from an observer (controller.velocity).
-# The recommended option: 0.10 mm nominal, 0.38 mm at the robustness suite's worst (vfc-hil
+# The recommended option: 0.04 mm nominal, 0.41 mm at the robustness suite's worst (vfc-hil
 # sweep --suite robustness --config arm-robust), and every plant of the box of plants completes
 # (vfc-hil sweep --suite robustness-box --config arm-robust --duration 45 --set
-# run.steady_state_from_s=15: median 0.85 mm, worst 15.7 mm; docs/results.md, The box of plants).
+# run.steady_state_from_s=15: median 0.86 mm, worst 13.9 mm; docs/results.md, The box of plants).
 #
 #   vfc-hil simulate --config arm-robust.yaml
 #   vfc-hil run --config arm-robust.yaml --lockstep
@@ -47,8 +47,9 @@ controller:
     kv: [100, 100]           # the Stribeck level at the reversals, and the update's integral
     k: [25, 25]              # weight may grow (measured over the suite and 40 s, docs/model.md)
   adaptive:
-    velocity_scale_rad_s: [0.008, 0.003]  # joint 1's wider than arm-adaptive's: with Fc_hat1 too
-                             # high at the first reversal, 0.003 made the smooth sign a relay
+    velocity_scale_rad_s: [0.003, 0.003]  # arm-adaptive's: with the Euler velocity joint 1's
+                             # had to be 0.008 (0.003 made the smooth sign a relay with the model
+                             # error); with the observer 0.003 holds, 0.04 mm nominal (0.10)
     max_nm: [30, 8]            # twice arm-adaptive's: the level may be twice the identified one
     initial_nm: [0, 0]
     gravity_max_fraction: 0.5

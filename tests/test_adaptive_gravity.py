@@ -44,8 +44,8 @@ COMBINED = (
 # Measured (20 s, one whole lap from 5 s, the drives enabled with the gravity hold torque):
 # peak and rms |e_C| [m], torque steps [N m].
 MEASURED: dict[str, dict[str, Any]] = {
-    "nominal": {"peak": 0.0985e-3, "rms": 0.01074e-3, "max": (1.05, 0.41), "p99": (0.45, 0.04)},
-    "combined": {"peak": 0.3840e-3, "rms": 0.09942e-3, "max": (5.0, 0.5), "p99": (5.0, 0.5)},
+    "nominal": {"peak": 0.04086e-3, "rms": 0.004878e-3, "max": (2.05, 0.44), "p99": (0.45, 0.04)},
+    "combined": {"peak": 0.4088e-3, "rms": 0.1079e-3, "max": (5.0, 0.5), "p99": (5.0, 0.5)},
 }
 SETTINGS = GravitySettings(gain=(60.0, 5.0), max_nm=(19.0, 0.9), band_m=0.001)
 
@@ -162,10 +162,10 @@ def test_the_figures_of_merit(runs: dict[str, Path], case: str) -> None:
     assert_figures_of_merit(s, MEASURED[case])
     e = s["contour_error_m"]
     steps = s["torque_step_nm"]
-    if case == "nominal":  # smooth: the steps below the slew bound, p99 twice the viscous
+    if case == "nominal":  # smooth: the steps below the slew bound, p99 the viscous law's
         assert all(m < bound for m, bound in zip(steps["max_ss"], SLEW, strict=True))
-        assert e["peak_abs_ss"] < 0.2e-3
-    else:  # the target, with margin
+        assert e["peak_abs_ss"] < 0.05e-3  # the box issue's nominal target
+    else:  # the robustness suite's target, 0.5 mm, with margin
         assert e["peak_abs_ss"] < 0.45e-3
 
 

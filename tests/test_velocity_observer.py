@@ -129,7 +129,7 @@ def test_encoders_of_16000_counts_run_under_a_millimetre_with_it(
     peak = s["contour_error_m"]["peak_abs_ss"]
     if estimator == "observer":
         assert code == 0, s["stop_reason"]
-        assert peak < 1e-3  # measured 0.33 mm
+        assert peak < 1e-3  # measured 0.31 mm
     else:
         # Stopped, never settled within run.settle_band_m (no steady state), or far off.
         assert s["outcome"] != "completed" or peak is None or peak > 2e-3
