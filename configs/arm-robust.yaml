@@ -37,8 +37,8 @@ controller:
                              # (docs/model.md, Integrators that know the limits)
   velocity:
     estimator: observer      # the velocity from an observer driven by the commanded acceleration:
-    bandwidth_rad_s: [250, 250]  # with the anti-windup, every plant of the box completes
-                             # (docs/model.md, The velocity; 100 for 16,000-count encoders)
+    bandwidth_rad_s: [250, 250]  # with the anti-windup, every plant of the box completes; a
+                             # coarser encoder gets less by noise_rad_s (docs/model.md, The velocity)
   inverse_dynamics:
     kp: [2000, 2000]
     kv: [20, 20]

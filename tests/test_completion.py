@@ -77,6 +77,7 @@ ARM_NAMES = {n for n in shipped.names() if n.startswith("ar")}
         ("vfc-hil run --set loop.per", {"loop.period_s="}, {"-o nospace"}),
         ("vfc-hil run --set contr", {"controller."}, {"-o nospace"}),
         ("vfc-hil run --set controller.", {"controller.kind=", "controller.friction_compensation=",
+         "controller.anti_windup=", "controller.velocity.",
          "controller.inverse_dynamics.", "controller.two_loop.", "controller.adaptive.",
          "controller.observer.", "controller.passive."}, {"-o nospace"}),
         ("vfc-hil run --set=loop.per", {"loop.period_s="}, {"-o nospace"}),

@@ -13,7 +13,13 @@ import pytest
 from tests.conftest import CONFIGS
 from vfc_hil.cli.main import main
 from vfc_hil.config import ConfigError, load_config
-from vfc_hil.control.velocity import VelocityObserver, VelocitySettings, observer_gains
+from vfc_hil.control.velocity import (
+    VelocityObserver,
+    VelocitySettings,
+    bandwidth_for,
+    observer_gains,
+    quantization_noise,
+)
 
 T = 0.0025
 ROBUST = str(CONFIGS / "arm-robust.yaml")
@@ -88,6 +94,36 @@ def test_a_delay_it_is_not_told_is_the_unexplained_acceleration_it_follows() -> 
     assert right < wrong < 1e-3
 
 
+def test_the_quantization_noise_is_the_observers_response_to_a_counts_white_rounding() -> None:
+    """The steady-state covariance against the observer run on a ramp with a uniform error of
+    one count's width added, white (seeded), as the formula models it. Rounding a smooth
+    motion is less white than that: 0.6 of it in a trial, so the bound errs on the quiet side."""
+    count = 2 * math.pi / 16_000
+    obs = VelocityObserver(VelocitySettings((250.0, 250.0), 0), T)
+    rng = np.random.default_rng(23)
+    errors = []
+    speed = 0.3
+    for k in range(40_000):
+        measured = speed * k * T + count * (rng.random() - 0.5)
+        est = obs.estimate((measured, measured), T)
+        obs.commanded((0.0, 0.0))
+        if k > 1000:
+            errors.append(est[0] - speed)
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    assert rms == pytest.approx(quantization_noise(T, 250.0, count), rel=0.05)
+
+
+def test_the_noise_bound_lowers_the_bandwidth_of_a_coarse_encoder_only() -> None:
+    fine, coarse = 2 * math.pi / 1_024_000, 2 * math.pi / 16_000
+    assert bandwidth_for(T, 250.0, fine, 0.01) == 250.0
+    assert bandwidth_for(T, 250.0, coarse, 0.0) == 250.0  # no bound asked
+    w = bandwidth_for(T, 250.0, coarse, 0.01)
+    assert 100.0 < w < 150.0
+    assert quantization_noise(T, w, coarse) == pytest.approx(0.01, rel=1e-6)
+    obs = VelocityObserver(VelocitySettings((250.0, 250.0), 1, 0.01), T, (fine, coarse))
+    assert obs.bandwidth_rad_s == (250.0, w)
+
+
 def test_the_first_sample_is_at_rest_as_euler_has_it() -> None:
     obs = VelocityObserver(VelocitySettings((250.0, 250.0), 1), T)
     assert obs.estimate((0.3, 1.2), T) == (0.0, 0.0)
@@ -114,14 +150,13 @@ def test_encoders_of_16000_counts_run_under_a_millimetre_with_it(
     tmp_path: Path, estimator: str
 ) -> None:
     """One count of joint 1 moves the tip by up to 0.35 mm; with the Euler difference the
-    torque rides the step bound and the error is several millimetres. The observer's bandwidth
-    100 rad/s, for these encoders (docs/model.md, The velocity)."""
+    torque rides the step bound and the error is several millimetres. arm-robust as shipped:
+    its noise bound lowers the observer's bandwidth for these encoders to 126 and 93 rad/s."""
     argv = ["simulate", "-c", ROBUST, "--out", str(tmp_path / "run"), "--no-figures"]
     for item in (
         "plant.encoder_counts_per_rev=[16000,10240]",
         "controller.anti_windup=true",
         f"controller.velocity.estimator={estimator}",
-        "controller.velocity.bandwidth_rad_s=[100, 100]",
     ):
         argv += ["--set", item]
     code = main(argv)
@@ -129,7 +164,7 @@ def test_encoders_of_16000_counts_run_under_a_millimetre_with_it(
     peak = s["contour_error_m"]["peak_abs_ss"]
     if estimator == "observer":
         assert code == 0, s["stop_reason"]
-        assert peak < 1e-3  # measured 0.31 mm
+        assert peak < 1e-3  # measured 0.70 mm
     else:
         # Stopped, never settled within run.settle_band_m (no steady state), or far off.
         assert s["outcome"] != "completed" or peak is None or peak > 2e-3

@@ -108,7 +108,9 @@ def build_controller(
         torque_step_nm=cfg.limits.torque_step_nm if c.anti_windup else None,
         position=position,
         velocity=(
-            VelocitySettings(c.velocity.bandwidth_rad_s, c.velocity.delay_cycles)
+            VelocitySettings(
+                c.velocity.bandwidth_rad_s, c.velocity.delay_cycles, c.velocity.noise_rad_s
+            )
             if c.velocity.estimator == "observer"
             else None
         ),

@@ -119,6 +119,7 @@ class VelocityConfig:
     estimator: VelocityEstimator
     bandwidth_rad_s: Pair = field(metadata=checks(positive))
     delay_cycles: int = field(metadata=checks(non_negative))
+    noise_rad_s: float = field(metadata=checks(non_negative))
 
 
 _unit_interval = Range(low=0, high=1, open_low=True, message="must be in (0, 1]")

@@ -116,7 +116,9 @@ class _VelocityFieldController:
         self._tau_prev: Vec2 | None = None  # the last torque out, for the step bound
         self.held = 0  # samples of which the anti-windup undid an update
         self.velocity = (
-            None if setup.velocity is None else VelocityObserver(setup.velocity, setup.period_s)
+            None
+            if setup.velocity is None
+            else VelocityObserver(setup.velocity, setup.period_s, self._rad_per_count)
         )
         self.adaptive = None if setup.adaptive is None else AdaptiveCoulomb(setup.adaptive)
         self.observer = (

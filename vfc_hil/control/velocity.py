@@ -25,6 +25,9 @@ class VelocitySettings:
 
     bandwidth_rad_s: Vec2  # omega_o per joint: the error's three poles at exp(-omega_o T)
     delay_cycles: int  # the drives apply a torque this many cycles after it is computed
+    # The velocity noise the counts' rounding may leave (rms, rad/s): a joint whose encoder
+    # is too coarse for it at omega_o gets the highest bandwidth that keeps it; 0: omega_o.
+    noise_rad_s: float = 0.0
 
 
 def observer_gains(period_s: float, bandwidth_rad_s: float) -> tuple[float, float, float]:
@@ -46,19 +49,64 @@ def observer_gains(period_s: float, bandwidth_rad_s: float) -> tuple[float, floa
     return float(gain[0]), float(gain[1]), float(gain[2])
 
 
+def quantization_noise(period_s: float, bandwidth_rad_s: float, count_rad: float) -> float:
+    """The rms velocity error the observer leaves from positions rounded to whole counts (a
+    uniform error of a count's width, variance count^2 / 12, white): the steady state of
+    P = A P A^T + L L^T R, A = (I - L H) F, solved as (I - A (x) A) vec P = vec Q."""
+    t = period_s
+    f = np.array([[1.0, t, 0.5 * t * t], [0.0, 1.0, t], [0.0, 0.0, 1.0]])
+    gain = np.array(observer_gains(t, bandwidth_rad_s)).reshape(3, 1)
+    a = (np.eye(3) - gain @ np.array([[1.0, 0.0, 0.0]])) @ f
+    q = gain @ gain.T * (count_rad * count_rad / 12.0)
+    p = np.linalg.solve(np.eye(9) - np.kron(a, a), q.reshape(9)).reshape(3, 3)
+    return math.sqrt(float(p[1, 1]))
+
+
+def bandwidth_for(period_s: float, cap_rad_s: float, count_rad: float, noise_rad_s: float) -> float:
+    """The highest bandwidth up to `cap_rad_s` whose quantization noise stays within
+    `noise_rad_s` (the noise grows with the bandwidth); the cap itself when it does, or when no
+    noise bound is asked (0)."""
+    if noise_rad_s <= 0.0 or quantization_noise(period_s, cap_rad_s, count_rad) <= noise_rad_s:
+        return cap_rad_s
+    low, high = 0.0, cap_rad_s
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (low + high)
+        if mid > 0.0 and quantization_noise(period_s, mid, count_rad) <= noise_rad_s:
+            low = mid
+        else:
+            high = mid
+    return max(low, MIN_BANDWIDTH_FRACTION * cap_rad_s)
+
+
+BISECTIONS = 40  # the bandwidth to 1e-12 of the cap
+MIN_BANDWIDTH_FRACTION = 0.01  # never below this fraction of the configured bandwidth
+
+
 class VelocityObserver:
     """Per joint: q_hat, qd_hat, a_hat (the acceleration the model does not explain)."""
 
-    def __init__(self, settings: VelocitySettings, period_s: float) -> None:
+    def __init__(
+        self, settings: VelocitySettings, period_s: float, count_rad: Vec2 = (0.0, 0.0)
+    ) -> None:
+        """`count_rad`: each joint's count in radians, for the noise bound (0: none)."""
         if settings.delay_cycles < 0:
             raise ValueError("the actuation delay is a whole number of cycles >= 0")
         for w in settings.bandwidth_rad_s:
             if not 0.0 < w * period_s < 1.0:
                 raise ValueError("the observer's bandwidth times the period must be in (0, 1)")
         self.period_s = period_s
+        noise = settings.noise_rad_s
+        self.bandwidth_rad_s: Vec2 = (
+            bandwidth_for(period_s, settings.bandwidth_rad_s[0], count_rad[0], noise)
+            if count_rad[0] > 0.0
+            else settings.bandwidth_rad_s[0],
+            bandwidth_for(period_s, settings.bandwidth_rad_s[1], count_rad[1], noise)
+            if count_rad[1] > 0.0
+            else settings.bandwidth_rad_s[1],
+        )
         self.gains = (
-            observer_gains(period_s, settings.bandwidth_rad_s[0]),
-            observer_gains(period_s, settings.bandwidth_rad_s[1]),
+            observer_gains(period_s, self.bandwidth_rad_s[0]),
+            observer_gains(period_s, self.bandwidth_rad_s[1]),
         )
         self.delay = settings.delay_cycles
         self.reset()
