@@ -142,9 +142,3 @@ class VelocityObserver:
         """The joint acceleration this sample's torque asks of the model's arm."""
         self._pending.append(acceleration)
         self._pending.popleft()
-
-    @property
-    def unexplained(self) -> Vec2:
-        """a_hat: what the model and the command do not explain [rad/s^2]."""
-        x = self._x
-        return (0.0, 0.0) if x is None else (x[0][2], x[1][2])
