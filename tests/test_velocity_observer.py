@@ -187,3 +187,49 @@ def test_lockstep_run_with_the_robust_options_equals_simulate(tmp_path: Path) ->
     est = (sim_dir / "estimates.csv").read_text().splitlines()
     assert est[0].endswith("fc_pos1,fc_pos2")
     assert any(float(row.split(",")[-2]) != 0.0 for row in est[1:])  # the levels did adapt
+
+
+@pytest.mark.parametrize(
+    ("config", "lowered"),
+    [("arm.yaml", True), ("arm-odrive.yaml", False), ("arm-mit.yaml", False)],
+)
+def test_the_noise_bound_takes_the_drives_position_step_not_their_unit(
+    config: str, lowered: bool
+) -> None:
+    """A CiA 402 drive reports whole counts: 16,000 a revolution lower the bandwidth. An ODrive
+    counts motor turns and an MIT actuator its rad, as floats finer than that: the bound must
+    not take their unit (a turn, a radian) for a count."""
+    from vfc_hil.config.build import build_controller
+    from vfc_hil.runs.offline import wire
+
+    cfg = load_config(
+        CONFIGS / config,
+        [
+            "controller.kind=two_loop",
+            "controller.velocity.estimator=observer",
+            "plant.encoder_counts_per_rev=[16000, 10240]",
+        ],
+    )
+    drives = wire(cfg)
+    ctrl = build_controller(
+        cfg, counts_per_rev=drives.counts_per_rev, position_step=drives.position_step
+    )
+    assert ctrl.velocity is not None
+    bandwidth = ctrl.velocity.bandwidth_rad_s
+    if lowered:
+        assert bandwidth == pytest.approx((126.4, 92.7), abs=0.1)
+    else:
+        assert bandwidth == (250.0, 250.0)
+
+
+def test_lockstep_run_with_coarse_encoders_takes_the_same_bound(tmp_path: Path) -> None:
+    """The drives' position step reaches the controller over the bus (DriveInfo) as offline
+    (Wire): the lowered bandwidth is the same, bit for bit."""
+    from tests.test_run import assert_lockstep_equals_simulate
+
+    args = ("--set", "controller.kind=two_loop",
+            "--set", "controller.friction_compensation=adaptive",
+            "--set", "controller.velocity.estimator=observer",
+            "--set", "plant.encoder_counts_per_rev=[16000, 10240]",
+            "--set", "run.duration_s=1")  # fmt: skip
+    assert_lockstep_equals_simulate(tmp_path, *args)

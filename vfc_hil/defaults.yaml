@@ -52,7 +52,8 @@ controller:
     noise_rad_s: 0.01        # rms velocity noise the counts' rounding may leave: a joint whose
                              # encoder is too coarse for it at bandwidth_rad_s gets the highest
                              # bandwidth that keeps it (16,000 counts a revolution: about
-                             # 125 rad/s); 0: bandwidth_rad_s whatever the encoder
+                             # 125 rad/s); drives that report whole counts (CiA 402) only;
+                             # 0: bandwidth_rad_s whatever the encoder
   # Gains: a pair [a, b] means diag(a, b); a 2x2 list [[a, b], [b, d]] is a full symmetric
   # matrix. Every gain matrix must be positive definite.
   inverse_dynamics:

@@ -51,11 +51,14 @@ def build_controller(
     cfg: Config,
     field: VelocityField | None = None,
     counts_per_rev: tuple[float, float] | None = None,
+    position_step: tuple[float, float] = (0.0, 0.0),
 ) -> Controller:
     """The controller named by `controller.kind`, with its gains, limits and encoder scale.
 
     `counts_per_rev` is what the drives reported (0x608F; an ODrive's: its gear ratio, the
-    position counting motor turns); by default the plant's config.
+    position counting motor turns); by default the plant's config. `position_step`: the smallest
+    position change they report, in those counts (CiA 402: 1; 0: finer than it matters), which
+    the velocity observer's noise bound takes as the encoder's resolution.
     """
     c = cfg.controller
     comp = c.friction_compensation
@@ -94,11 +97,12 @@ def build_controller(
         flywheel_inertia_kgm2=p.flywheel_inertia_kgm2,
         speed_scale=p.speed_scale,
     )
+    cpr = counts_per_rev or cfg.plant.encoder_counts_per_rev
     setup = ControllerSetup(
         model=model,
         field=field if field is not None else build_field(cfg),
         period_s=cfg.loop.period_s,
-        counts_per_rev=counts_per_rev or cfg.plant.encoder_counts_per_rev,
+        counts_per_rev=cpr,
         torque_limit_nm=cfg.limits.torque_nm,
         compensate_viscous=comp != "none",
         adaptive=adaptive if comp == "adaptive" else None,
@@ -107,6 +111,10 @@ def build_controller(
         gravity=gravity,
         torque_step_nm=cfg.limits.torque_step_nm if c.anti_windup else None,
         position=position,
+        position_step_rad=(
+            position_step[0] * 2.0 * math.pi / cpr[0],
+            position_step[1] * 2.0 * math.pi / cpr[1],
+        ),
         velocity=(
             VelocitySettings(
                 c.velocity.bandwidth_rad_s, c.velocity.delay_cycles, c.velocity.noise_rad_s

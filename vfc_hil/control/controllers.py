@@ -90,6 +90,9 @@ class ControllerSetup:
     # updates that would ask more of a limited joint are undone. None: neither (the paper's law).
     torque_step_nm: Vec2 | None = None
     velocity: VelocitySettings | None = None  # the velocity observer; None: Euler's difference
+    # The smallest position change the drives report [rad] (a CiA 402 count); 0: finer than the
+    # observer's noise bound looks at (ODrive's and MIT's interpolated or fine positions).
+    position_step_rad: Vec2 = (0.0, 0.0)
     position: PositionLevelSettings | None = None  # with adaptive: levels by joint position too
 
 
@@ -118,7 +121,7 @@ class _VelocityFieldController:
         self.velocity = (
             None
             if setup.velocity is None
-            else VelocityObserver(setup.velocity, setup.period_s, self._rad_per_count)
+            else VelocityObserver(setup.velocity, setup.period_s, setup.position_step_rad)
         )
         self.adaptive = None if setup.adaptive is None else AdaptiveCoulomb(setup.adaptive)
         self.observer = (

@@ -34,6 +34,9 @@ class DriveInfo:
     # CiA 402: the drive took the synchronous window 0x1007: it drops a TPDO it could not send
     # inside it, so that a later SYNC closes the earlier one (`LoopSettings.answer_window_s`).
     sync_window: bool = False
+    # The smallest position change it reports, in counts (CiA 402: 1, whole increments); 0:
+    # finer than the controller bounds anything by (`Wire.position_step`).
+    position_step: float = 0.0
 
 
 class SendLock(Protocol):

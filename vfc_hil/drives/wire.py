@@ -31,3 +31,6 @@ class Wire:
     counts_per_rev: Counts  # the controller's position unit
     read: Callable[[Plant], Counts]  # the positions the drives report, in that unit
     quantise: Callable[[Torques], Torques]  # the torques the drives receive
+    # The smallest position change they report, in that unit (CiA 402: a count, 1); 0: finer
+    # than anything the controller bounds by it (a float the drive interpolates).
+    position_step: Counts = (0.0, 0.0)

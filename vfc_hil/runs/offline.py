@@ -72,7 +72,9 @@ def simulate(
     `truth` keeps the plant's state of every sample, the one its encoders were read from."""
     field = build_field(cfg)
     drives = wire(cfg)
-    controller = build_controller(cfg, field, counts_per_rev=drives.counts_per_rev)
+    controller = build_controller(
+        cfg, field, counts_per_rev=drives.counts_per_rev, position_step=drives.position_step
+    )
     plant = plant_from_config(cfg)
     if registry.plugin(cfg.drives.protocol).hold_at_enable:
         plant.preload(hold_torque(cfg, plant))

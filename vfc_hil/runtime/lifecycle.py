@@ -191,7 +191,8 @@ class DriveLifecycle:
         cfg = self.cfg
         field = build_field(cfg)
         counts = (infos[0].counts_per_rev, infos[1].counts_per_rev)
-        controller = build_controller(cfg, field, counts_per_rev=counts)
+        steps = (infos[0].position_step, infos[1].position_step)
+        controller = build_controller(cfg, field, counts_per_rev=counts, position_step=steps)
         lp = cfg.loop
         settings = LoopSettings(
             period_s=lp.period_s,

@@ -166,7 +166,9 @@ class DriveMaster:
                 f"drive {node_id} reports rated torque {rated_mnm} mN m and encoder resolution "
                 f"{increments}/{revolutions}: zero is not usable"
             )
-        return DriveInfo(node_id, rated_mnm / p.MNM_PER_NM, increments // revolutions, window)
+        return DriveInfo(
+            node_id, rated_mnm / p.MNM_PER_NM, increments // revolutions, window, position_step=1.0
+        )
 
     # --- the PDO mapping -------------------------------------------------------------------
     @property

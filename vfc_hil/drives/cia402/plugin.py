@@ -96,6 +96,7 @@ class Cia402:
             cfg.plant.encoder_counts_per_rev,
             lambda plant: plant.encoder_counts(),
             lambda tau: quantise(tau, rated),
+            position_step=(1.0, 1.0),  # whole increments
         )
 
     def frame_context(self, cfg: Config) -> Cia402Frames:
