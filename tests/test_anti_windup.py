@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import CONFIGS
+from tests.test_controllers import CPR, FIELD, LIMITS, MODEL, T, diag
 from vfc_hil.cli.main import main
 from vfc_hil.config import ConfigError, load_config
-from vfc_hil.control.arm import CICESE
 from vfc_hil.control.controllers import (
     ControllerSetup,
     InverseDynamicsGains,
@@ -22,22 +22,11 @@ from vfc_hil.control.controllers import (
     TwoLoopGains,
     TwoLoopVFC,
 )
-from vfc_hil.control.fields import CircleField
 from vfc_hil.control.friction import AdaptiveSettings
-from vfc_hil.control.model import ArmModel, Mat2
 from vfc_hil.runtime.safety import TorqueSlew
 
-T = 0.0025
-CPR = (1_024_000, 655_360)
-LIMITS = (150.0, 15.0)
-FIELD = CircleField((0.318, 0.318), 0.2, 0.1, 0.02)
-MODEL = ArmModel(CICESE)
 ADAPTIVE = AdaptiveSettings((100.0, 0.5), 15.0, (0.008, 0.003), (30.0, 8.0), (0.0, 0.0))
 ROBUST = str(CONFIGS / "arm-robust.yaml")
-
-
-def diag(a: float, b: float) -> Mat2:
-    return (a, 0.0, 0.0, b)
 
 
 def make(

@@ -212,3 +212,35 @@ def test_every_case_loads_and_the_controller_keeps_the_cicese_model(tmp_path: Pa
         assert list(cfg.plant_arm.mass_kg) == sets["plant.arm.mass_kg"]
         assert list(cfg.plant.encoder_counts_per_rev) == sets["plant.encoder_counts_per_rev"]
         assert cfg.field.speed_mps == sets["field.speed_mps"]
+
+
+# Plants of the box that stopped configs/arm-robust.yaml within 0.4 s before its anti-windup
+# and velocity observer (a joint past its speed limit, the tip out of the workspace): delay 3,
+# most with encoders a sixteenth as fine, at 0.3 m/s.
+STOPPED_EARLY = ["corner-04", "corner-06", "corner-16", "corner-18", "corner-30", "lhs-13"]
+WITHOUT_THEM = [
+    "controller.anti_windup=false",
+    "controller.velocity.estimator=euler",
+    "controller.adaptive.two_loop.position_gain=[0, 0]",
+    "controller.adaptive.velocity_scale_rad_s=[0.008, 0.003]",
+]
+
+
+def _simulate_case(name: str, extra: list[str], out: Path) -> dict[str, Any]:
+    from vfc_hil.rundir.samples import SampleLog
+    from vfc_hil.runs.offline import simulate
+
+    case = next(c for c in load_suite("robustness-box").cases if c.name == name)
+    sets = [f"{k}={json.dumps(v)}" for k, v in case.sets]
+    cfg = load_config(CONFIGS / "arm-robust.yaml", [*sets, "run.duration_s=5", *extra])
+    with SampleLog(out / "samples.csv", cfg.run.log_chunk_rows) as log:
+        outcome = simulate(cfg, log)
+    return {"outcome": outcome.outcome, "reason": outcome.stop_reason}
+
+
+@pytest.mark.parametrize("name", STOPPED_EARLY)
+def test_the_recommended_option_runs_the_plants_that_stopped_it(name: str, tmp_path: Path) -> None:
+    now = _simulate_case(name, [], tmp_path)
+    assert now["outcome"] == "completed", now
+    before = _simulate_case(name, WITHOUT_THEM, tmp_path)
+    assert before["outcome"] == "stopped", before

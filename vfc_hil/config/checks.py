@@ -44,13 +44,11 @@ def check_friction_compensation(cfg: Config) -> None:
             )
         raise ConfigError(source, key, message)
     if c.kind == "passive" and c.anti_windup:
-        source, _, key = cfg.origins.blame(["controller.anti_windup", "controller.kind"])
-        raise ConfigError(
-            source,
-            key,
+        _passive_refuses(
+            cfg, "controller.anti_windup",
             "the passive law has no integrators for controller.anti_windup to hold: use "
             "inverse_dynamics or two_loop, or anti_windup: false",
-        )
+        )  # fmt: skip
     if c.velocity.estimator == "observer":
         _check_velocity_observer(cfg)
     # Only the option in use is checked: a setting of another cannot matter to this run.
@@ -84,40 +82,47 @@ def _check_adaptive(cfg: Config) -> None:
         )  # fmt: skip
 
 
-def _check_observer(cfg: Config) -> None:
-    c = cfg.controller
+def _passive_refuses(cfg: Config, key: str, message: str) -> None:
+    """A setting the passive law cannot take: the error names whichever of it and
+    controller.kind the user gave last."""
+    source, _, named = cfg.origins.blame([key, "controller.kind"])
+    raise ConfigError(source, named, message)
+
+
+def _check_per_period(
+    cfg: Config, key: str, values: Iterable[float], why: str, because: str
+) -> None:
+    """An observer's bandwidth (rad/s) times loop.period_s must be below 1."""
     period = cfg.loop.period_s
-    for k in c.observer.bandwidth_rad_s:
-        if k * period >= 1.0:
+    for w in values:
+        if w * period >= 1.0:
             raise order_error(
-                cfg, ("controller.observer.bandwidth_rad_s", f"{k:g} rad/s"), "times", "times",
-                ("loop.period_s", f"{period:g} s"),
-                " must be below 1: the discrete observer oscillates or diverges beyond",
-                because=("controller.friction_compensation",),
+                cfg, (key, f"{w:g} rad/s"), "times", "times", ("loop.period_s", f"{period:g} s"),
+                f" must be below 1: {why}", because=(because,),
             )  # fmt: skip
+
+
+def _check_observer(cfg: Config) -> None:
+    _check_per_period(
+        cfg, "controller.observer.bandwidth_rad_s", cfg.controller.observer.bandwidth_rad_s,
+        "the discrete observer oscillates or diverges beyond", "controller.friction_compensation",
+    )  # fmt: skip
 
 
 def _check_velocity_observer(cfg: Config) -> None:
     c = cfg.controller
     if c.kind == "passive":
-        source, _, key = cfg.origins.blame(["controller.velocity.estimator", "controller.kind"])
-        raise ConfigError(
-            source,
-            key,
+        _passive_refuses(
+            cfg, "controller.velocity.estimator",
             "the passive law commands no joint acceleration, which the velocity observer of "
             "controller.velocity.estimator is driven by: use inverse_dynamics or two_loop, or "
             "estimator: euler",
-        )
-    period = cfg.loop.period_s
-    for w in c.velocity.bandwidth_rad_s:
-        if w * period >= 1.0:
-            raise order_error(
-                cfg, ("controller.velocity.bandwidth_rad_s", f"{w:g} rad/s"), "times", "times",
-                ("loop.period_s", f"{period:g} s"),
-                " must be below 1: beyond, the observer passes the counts' quantization on as the "
-                "Euler difference does, or more",
-                because=("controller.velocity.estimator",),
-            )  # fmt: skip
+        )  # fmt: skip
+    _check_per_period(
+        cfg, "controller.velocity.bandwidth_rad_s", c.velocity.bandwidth_rad_s,
+        "beyond, the observer passes the counts' quantization on as the Euler difference does, "
+        "or more", "controller.velocity.estimator",
+    )  # fmt: skip
 
 
 def _foreign_fault(cfg: Config) -> FaultSpec | None:

@@ -189,6 +189,13 @@ class _VelocityFieldController:
         signs = y = sines = (0.0, 0.0)
         adapt_gravity = adapt_levels = False
         if adaptive is not None:
+            # Near the contour only, the gravity correction and the levels adapt: during the
+            # approach their regressors hardly change, or pass positions never met again.
+            near = (
+                abs(self.field.contour_error(x[0], x[1]))
+                if gravity is not None or self.levels is not None
+                else 0.0
+            )
             estimates = adaptive.estimates  # the level this sample applies
             comp, signs = adaptive.torque(self._desired(jinv, v))
             tau1 += comp[0]
@@ -201,15 +208,14 @@ class _VelocityFieldController:
                 comp = gravity.torque(sines)
                 tau1 += comp[0]
                 tau2 += comp[1]
-                # Near the contour only: during the approach the regressor hardly changes.
-                adapt_gravity = abs(self.field.contour_error(x[0], x[1])) < gravity.s.band_m
+                adapt_gravity = near < gravity.s.band_m
             levels = self.levels
             if levels is not None:
                 comp = levels.torque((q1, q2), signs)
                 estimates = (*estimates, *levels.applied)
                 tau1 += comp[0]
                 tau2 += comp[1]
-                adapt_levels = abs(self.field.contour_error(x[0], x[1])) < levels.s.band_m
+                adapt_levels = near < levels.s.band_m
         elif observer is not None:
             estimates = d_hat = self._observed(observer, mm, g, q2, qd1, qd2, t)
             tau1 += d_hat[0]
