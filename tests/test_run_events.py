@@ -51,8 +51,11 @@ def lines(run: Path) -> list[dict[str, Any]]:
     parsed = [json.loads(line) for line in raw.split(b"\n")[:-1]]
     assert b"\n".join(json.dumps(e, separators=(",", ":")).encode() for e in parsed) + b"\n" == raw
     assert read_events(run) == parsed
-    # Numbered in the order they were said, from 0 (a subscriber that came late merges by it).
+    # Numbered in the order they were said, from 0 (a subscriber that came late merges by it),
+    # and, when published, by one run (what tells them from the next run's numbers).
     assert [e.pop("seq") for e in parsed] == list(range(len(parsed)))
+    runs = [e.pop("run", None) for e in parsed]
+    assert len(set(runs)) <= 1
     return parsed
 
 
@@ -157,6 +160,8 @@ def test_a_remote_stop_is_kept_as_published(tmp_path: Path) -> None:
     # in order; it may miss the first ones only if it came in the instant the service started.
     assert heard
     assert [e.pop("seq") for e in heard] == list(range(len(got) - len(heard), len(got)))
+    (run_id,) = {e.pop("run") for e in heard}
+    assert run_id == json.loads((run / "events.jsonl").read_bytes().split(b"\n")[0])["run"]
     assert heard == got[-len(heard) :]
     assert s["telemetry"]["events"] == len(got)  # published, every one
 

@@ -10,10 +10,12 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 import socket
 import struct
 import threading
 import time
+import types
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -41,6 +43,8 @@ from vfc_hil.telemetry.schema import (
     decode_json,
     encode_batch,
     encode_json,
+    event_history_message,
+    event_message,
 )
 from vfc_hil.telemetry.session import (
     Keys,
@@ -500,8 +504,13 @@ def test_event_arrives(pair: tuple[zenoh.Session, zenoh.Session]) -> None:
                 "cycle": 500,
                 "message": "drive 2: EMCY 0x3210",
                 "seq": 0,
+                "run": pub.run_id,
             }
         ]
+        assert re.fullmatch(r"[0-9a-f]{16}", pub.run_id)
+        other = TelemetryPublisher(a, KEYS, settings())
+        other.close()
+        assert other.run_id != pub.run_id  # one a publisher: a service started again
         with pytest.raises(ValueError, match="kind"):
             pub.event("oops", "x")
     finally:
@@ -550,7 +559,7 @@ def test_a_get_on_the_events_key_answers_every_event_said_dropped_ones_too(
         (reply,) = _replies(b)
         expected = [
             {"schema": EVENT_SCHEMA, "kind": "state", "t": None, "cycle": i, "message": f"e{i}",
-             "seq": i}
+             "seq": i, "run": pub.run_id}
             for i in range(4)
         ]  # fmt: skip
         assert json.loads(reply) == {"schema": "vfc-hil/event-history/1", "events": expected}
@@ -670,6 +679,80 @@ def test_the_numbers_a_feed_remembers_stay_bounded_over_a_long_run(
         assert feed._new([*said[:KEPT_HEAD], *said[-KEPT_TAIL:]]) == []
     finally:
         feed.undeclare()
+
+
+class _Channel:
+    """A zenoh FIFO handler's polling side, filled by the test."""
+
+    def __init__(self, items: list[Any] | None = None, *, closes: bool = False) -> None:
+        self.items = list(items or [])
+        self.closes = closes  # a get's replies: empty then means over
+
+    def try_recv(self) -> Any:
+        if self.items:
+            return self.items.pop(0)
+        if self.closes:
+            raise zenoh.ZError("closed")
+        return None
+
+    def undeclare(self) -> None:
+        pass
+
+
+def _sample(payload: dict[str, Any] | None = None, *, kind: Any = zenoh.SampleKind.PUT) -> Any:
+    data = encode_json(payload) if payload is not None else b""
+    return types.SimpleNamespace(kind=kind, payload=zenoh.ZBytes(data))
+
+
+class _Session:
+    """What an EventFeed asks of a session, in the order the test makes zenoh deliver it."""
+
+    def __init__(self) -> None:
+        self.events, self.alive = _Channel(), _Channel()
+        self.histories: list[list[dict[str, Any]]] = []  # what each get answers, in turn
+
+    def declare_subscriber(self, *args: Any, **kwargs: Any) -> _Channel:
+        return self.events
+
+    def liveliness(self) -> Any:
+        return types.SimpleNamespace(declare_subscriber=lambda *a, **k: self.alive)
+
+    def get(self, *args: Any, **kwargs: Any) -> _Channel:
+        events = self.histories.pop(0) if self.histories else []
+        reply = types.SimpleNamespace(ok=_sample(event_history_message(events)))
+        return _Channel([reply] if events else [], closes=True)
+
+
+def test_a_runs_last_event_heard_after_its_token_went_does_not_hide_the_next_runs() -> None:
+    """The token's going and the events are two key expressions: the first run's "completed"
+    heard after its token went (often: both come as the service closes) took the second run's
+    number 2 in a feed that forgot numbers when the token went, and the second run's
+    "completed" was never given. Numbers are the run's (`run`)."""
+    from vfc_hil.telemetry.eventfeed import EventFeed
+
+    def said(run: str) -> list[dict[str, Any]]:
+        return [event_message("state", m, seq=i, run=run)
+                for i, m in enumerate(("starting", "running", "completed"))]  # fmt: skip
+
+    first, second = said("a"), said("b")
+    session = _Session()
+    session.histories = [[], first[:2], second[:2]]
+    feed = EventFeed(session, KEYS, 64)  # type: ignore[arg-type]
+    got = []
+    session.alive.items = [_sample()]  # the first service comes
+    got += feed.events()
+    session.alive.items = [_sample(kind=zenoh.SampleKind.DELETE)]  # it goes, heard first
+    session.events.items = [_sample(first[2])]  # then its "completed"
+    got += feed.events()
+    session.alive.items = [_sample()]  # the second comes
+    got += feed.events()
+    session.events.items = [_sample(second[2])]
+    got += feed.events()
+    assert got == [*first, *second]
+    # Its history once more (the token seen again): nothing twice.
+    session.alive.items = [_sample()]
+    session.histories = [second]
+    assert feed.events() == []
 
 
 def test_a_feed_with_no_service_gives_the_live_events_at_once(

@@ -433,6 +433,45 @@ def test_a_new_runs_start_up_events_before_its_first_sample_survive_the_reset() 
     assert kept == [starting["message"], running["message"]]
 
 
+def test_the_old_runs_last_event_heard_after_its_service_went_is_not_the_new_runs() -> None:
+    """The token's going and the events come on two key expressions: the old run's
+    "completed" is often heard after its service went. Its `run` says whose it is."""
+    hub = Hub(stride=2, history_s=10.0, client_queue=100)
+    old = {"kind": "state", "message": "running two_loop", "seq": 1, "run": "a"}
+    hub.add_event(old)
+    hub.add_batch(rows(range(0, 10)), 0)
+    hub.set_alive(False)  # heard first
+    hub.add_event({"kind": "state", "message": "completed", "seq": 2, "run": "a"})
+    hub.set_alive(True)
+    page = hub.subscribe()
+    starting = {"kind": "state", "message": "starting: drives", "seq": 0, "run": "b"}
+    running = {"kind": "state", "message": "running inverse_dynamics", "seq": 1, "run": "b"}
+    hub.add_event(starting)
+    hub.add_event(running)
+    hub.add_batch(rows(range(0, 4)), 0)  # the new run's cycles: a reset
+    got = page.get(0.0)
+    assert got is not None
+    after = [m for m in got[[m.event for m in got].index("reset") + 1 :] if m.event == "event"]
+    assert [m.data for m in after] == [starting, running]
+    late = hub.subscribe().get(0.0)
+    assert late is not None
+    assert [m.data for m in late if m.event == "event"] == [starting, running]
+
+
+def test_a_page_counts_what_it_was_shown_from_the_reset() -> None:
+    hub = Hub(stride=1, history_s=10.0, client_queue=100)
+    page = hub.subscribe()
+    hub.add_batch(rows(range(0, 10)), 0)
+    hub.flush()
+    hub.add_batch(rows(range(0, 4)), 0)  # a new run
+    hub.flush()
+    got = page.get(0.0)
+    assert got is not None
+    said = [page.encode(m) for m in got]
+    assert [m.event for m in got] == ["samples", "reset", "samples"]
+    assert [json.loads(b.split(b"data: ", 1)[1])["shown"] for b in (said[0], said[2])] == [10, 4]
+
+
 # --- the scene ----------------------------------------------------------------------------
 def test_info_draws_the_configured_field_and_limits() -> None:
     cfg = load_config(None, ["field.radius_m=0.15", "field.speed_mps=0.07",

@@ -417,6 +417,7 @@ def test_a_new_run_clears_the_page(
         expect(completed.locator(".t")).to_have_text(f"t ≈{float(seconds):.3f} s")
     missing = int(page.locator("#missing").text_content() or "")
     assert points(page) == dict.fromkeys(PLOTS, rows[-1] - missing)  # the second run's alone
+    expect(page.locator("#shown")).to_have_text(str(rows[-1] - missing))  # and counted alone
     watch.assert_clean()
 
 

@@ -6,7 +6,11 @@ docs/telemetry.md). The feed declares its subscriber first, then asks: an event 
 the two arrives both ways, and is given once, by its number (`seq`). It asks again whenever the
 service's liveliness token appears: a subscriber started before its service was connected too
 late to hear what the service said first ("starting"), and its first get found nobody to ask.
-When the token goes, the numbers are forgotten: a service started again numbers from 0.
+
+A service started again numbers from 0: numbers are remembered per run (the events' `run`).
+The token's going cannot mark the change: it comes on a key expression of its own, and is often
+heard before the old run's last event ("completed"), which would then take the new run's number.
+Events without a `run` (a service from before it) are forgotten when the token goes, as before.
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ from typing import Any
 import zenoh
 
 from .events import KEPT_HEAD, KEPT_TAIL
-from .schema import EVENT_HISTORY_SCHEMA, EVENT_SCHEMA, SchemaError, decode_json
+from .schema import EVENT_HISTORY_SCHEMA, EVENT_SCHEMA, SchemaError, decode_json, event_run
 from .session import Keys, undeclare_quietly
 
+RUNS_REMEMBERED = 2  # the run there now, and the one before it, whose last events come late
 HISTORY_TIMEOUT_S = 2.0  # how long the history may take to come before the live events go on
 ALIVE_QUEUE = 16  # liveliness changes zenoh keeps between two polls
 
@@ -36,8 +41,7 @@ class EventFeed:
         self._ask_again = False  # the service came while a get was under way
         self._earlier: list[dict[str, Any]] = []  # the history's events, as they come
         self._held: list[dict[str, Any]] = []  # live events while the history is awaited
-        self._given: set[int] = set()  # the numbers given, of the service there now
-        self._top = -1  # the highest of them
+        self._given = Numbers()
         try:
             self._alive = session.liveliness().declare_subscriber(
                 keys.alive, zenoh.handlers.FifoChannel(ALIVE_QUEUE), history=True
@@ -54,9 +58,8 @@ class EventFeed:
                 self._ask_again = self._history is not None
                 if self._history is None:
                     self._ask()
-            else:  # it went: the next one numbers its events from 0 again
-                self._given.clear()
-                self._top = -1
+            else:  # it went: a service that does not say its run numbers from 0 again
+                self._given.forget(None)
         live = []
         while (sample := self._sub.try_recv()) is not None:
             ev = self._decode(sample.payload.to_bytes(), EVENT_SCHEMA)
@@ -105,25 +108,8 @@ class EventFeed:
                     self._earlier.append(ev)
 
     def _new(self, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        """Those of `events` not given yet (by `seq`; one without is always new)."""
-        out = []
-        for ev in events:
-            seq = ev.get("seq")
-            if isinstance(seq, int) and not isinstance(seq, bool):
-                if seq in self._given:
-                    continue
-                self._given.add(seq)
-                self._top = max(self._top, seq)
-            out.append(ev)
-        self._forget_the_middle()
-        return out
-
-    def _forget_the_middle(self) -> None:
-        """A history holds the first KEPT_HEAD events and the last KEPT_TAIL: numbers between
-        can come no more, so the set stays bounded over a run of any length."""
-        if len(self._given) > KEPT_HEAD + 2 * KEPT_TAIL:
-            low = self._top - KEPT_TAIL
-            self._given = {s for s in self._given if s < KEPT_HEAD or s >= low}
+        """Those of `events` not given yet (by `run` and `seq`; one without `seq` is new)."""
+        return [ev for ev in events if self._given.first_time(ev)]
 
     def _decode(self, data: bytes, schema: str) -> dict[str, Any] | None:
         try:
@@ -131,3 +117,44 @@ class EventFeed:
         except SchemaError:
             self.rejected += 1
             return None
+
+
+class Numbers:
+    """The events given so far, by run and number; bounded over runs and within a run."""
+
+    def __init__(self) -> None:
+        self._runs: dict[str | None, set[int]] = {}  # oldest run first
+        self._top: dict[str | None, int] = {}
+
+    def first_time(self, ev: dict[str, Any]) -> bool:
+        """Whether `ev` was not given before (and remember that it now is)."""
+        seq = ev.get("seq")
+        if not isinstance(seq, int) or isinstance(seq, bool):
+            return True
+        run = event_run(ev)
+        given = self._runs.pop(run, None)  # and back in, as the newest
+        if given is None:
+            given = set()
+            while len(self._runs) >= RUNS_REMEMBERED:
+                oldest = next(iter(self._runs))
+                del self._runs[oldest]
+                self._top.pop(oldest, None)
+        self._runs[run] = given
+        if seq in given:
+            return False
+        given.add(seq)
+        top = self._top[run] = max(self._top.get(run, -1), seq)
+        if len(given) > KEPT_HEAD + 2 * KEPT_TAIL:
+            # A history holds a run's first KEPT_HEAD and last KEPT_TAIL: those between come
+            # no more.
+            low = top - KEPT_TAIL
+            self._runs[run] = {s for s in given if s < KEPT_HEAD or s >= low}
+        return True
+
+    def forget(self, run: str | None) -> None:
+        """The numbers of `run`: its service went, and one like it numbers from 0 again."""
+        self._runs.pop(run, None)
+        self._top.pop(run, None)
+
+    def __len__(self) -> int:
+        return sum(map(len, self._runs.values()))

@@ -27,6 +27,7 @@ thread and only sets an Event and queues an event.
 
 from __future__ import annotations
 
+import secrets
 import threading
 import time
 from collections import deque
@@ -55,6 +56,7 @@ from .text import one_line
 
 EVENT_QUEUE = 256  # events waiting to be sent; beyond, the oldest is dropped and counted
 POLL_S = 0.02  # the publisher thread looks for new batches this often
+RUN_ID_BYTES = 8  # an event's `run`: 16 hex digits, random, one publisher's
 CLOSE_TIMEOUT_S = 2.0  # close(): at most this long for the thread and the last messages
 LATENESS_WINDOW = 65536  # lateness values kept between two status messages, at most
 MAX_REASON_CHARS = 200  # of a remote stop's reason, its escapes counted (text.printable)
@@ -182,6 +184,9 @@ class TelemetryPublisher:
         self._events_dropped = 0
         self._history = history if history is not None else EventLog()
         self._event_seq = 0  # the next event's number
+        # The run that numbers them (`run`): a subscriber tells two runs' numbers apart by it,
+        # not by when it hears the first run's token go.
+        self.run_id = secrets.token_hex(RUN_ID_BYTES)
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._send_lock = threading.Lock()  # one sender at a time: the thread, or close()
@@ -315,7 +320,7 @@ class TelemetryPublisher:
         """Queue an event (kind: state, fault or stop), numbered and kept in the history; a full
         queue drops its oldest, counted (the history keeps it)."""
         with self._events_lock:  # numbered, kept and queued in one order
-            ev = event_message(kind, message, t, cycle, self._event_seq)
+            ev = event_message(kind, message, t, cycle, self._event_seq, self.run_id)
             self._event_seq += 1
             self._history.keep(ev)
             if self._closed:

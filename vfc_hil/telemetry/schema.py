@@ -206,16 +206,26 @@ def event_message(
     t: float | None = None,
     cycle: int | None = None,
     seq: int | None = None,
+    run: str | None = None,
 ) -> dict[str, Any]:
     """An event object, with its number in the run when it has one (`seq`, from 0: what lets a
-    subscriber that came late tell the history's events from the live ones); ValueError for a
-    kind not in EVENT_KINDS."""
+    subscriber that came late tell the history's events from the live ones) and the service
+    that said it (`run`: a subscriber cannot tell from the order of two key expressions whether
+    an event came before its service's token went); ValueError for a kind not in EVENT_KINDS."""
     if kind not in EVENT_KINDS:
         raise ValueError(f"event kind {kind!r} is not one of {', '.join(EVENT_KINDS)}")
     ev = {"schema": EVENT_SCHEMA, "kind": kind, "t": t, "cycle": cycle, "message": message}
     if seq is not None:
         ev["seq"] = seq
+    if run is not None:
+        ev["run"] = run
     return ev
+
+
+def event_run(ev: Mapping[str, Any]) -> str | None:
+    """The run an event says it is of (`run`); None when it says none (an older service)."""
+    run = ev.get("run")
+    return run if isinstance(run, str) else None
 
 
 def event_history_message(events: list[dict[str, Any]]) -> dict[str, Any]:

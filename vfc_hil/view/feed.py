@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from ..telemetry.schema import encode_json
+from ..telemetry.schema import encode_json, event_run
 
 if TYPE_CHECKING:
     import zenoh
@@ -244,8 +244,11 @@ class ClientQueue:
 
     def encode(self, msg: Message) -> bytes:
         """The bytes for this page: a `samples` message gets `shown` (points sent to it so far)
-        and `client_dropped` (points dropped for it since the previous samples message)."""
+        and `client_dropped` (points dropped for it since the previous samples message); a
+        reset starts `shown` again, as the page starts its plots again."""
         if msg.event != SAMPLES:
+            if msg.event == RESET:
+                self.shown = 0
             return sse(msg.event, msg.data)
         self.shown += msg.points
         with self._cond:
@@ -277,6 +280,7 @@ class Hub:
         self._alive: bool | None = None
         self._last_cycle: int | None = None
         self._events_since_batch = 0  # events after the latest telemetry: a new run's, maybe
+        self._telemetry_run: str | None = None  # the `run` of the newest event when it came
         self.received = 0
         self.dropped_before = 0
         self.missing = 0
@@ -291,6 +295,8 @@ class Hub:
             self.received += int(cycles.size)
             self.dropped_before += dropped_before
             self._events_since_batch = 0
+            if self._events:
+                self._telemetry_run = event_run(self._events[-1])
             if cycles.size:
                 previous = cycles[0] - 1 if self._last_cycle is None else self._last_cycle
                 steps = np.diff(cycles, prepend=previous)
@@ -305,12 +311,15 @@ class Hub:
     def _reset(self) -> None:
         """A new run (its cycles start again): what a page shows of the old one goes, but for
         the events that came after the old run's last telemetry and after its service went (if
-        the page saw it go): the new run's start-up says "starting" and "running" before its
-        first sample."""
+        the page saw it go), and are not the old run's by their `run`: the new run's start-up
+        says "starting" and "running" before its first sample, and the old run's "completed" may
+        be heard after its service went."""
         self._pend(self._decimator.flush())
         self._flush_locked()
         self._history.clear()
-        kept = list(self._events)[len(self._events) - self._events_since_batch :]
+        since = list(self._events)[len(self._events) - self._events_since_batch :]
+        old = self._telemetry_run
+        kept = [ev for ev in since if old is None or event_run(ev) != old]
         self._events.clear()
         self._events.extend(kept)
         self._status = None
