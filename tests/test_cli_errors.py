@@ -123,6 +123,12 @@ NO_SOCKETCAN = (
          "vfc-hil: error: --set: loop.period_s: (0.001 s) must be longer than "
          "loop.feedback_timeout_s (0.002 s), or a late TPDO would pass for the next cycle's; "
          "lower the timeout with the period"),
+        (["run", "-c", ARM, "--no-telemetry", "--set", "loop.period_s=0.0005", "--set",
+          "loop.feedback_timeout_s=0.0004"],
+         "vfc-hil: error: --set: loop.feedback_timeout_s: (0.0004 s) must be longer than "
+         "loop.sync_send_tolerance_s (0.0005 s): a SYNC that took so long to send is no cycle "
+         "start to take a sample on; a fifth of loop.period_s keeps an Euler velocity within "
+         "20 %"),
         (["monitor", "--zenoh-connect", "tcp/10.0.0.1:7447"], "vfc-hil: error: --zenoh-connect: "
          "zenoh.connect: endpoint 'tcp/10.0.0.1:7447' is not tcp/127.0.0.1:PORT: only loopback "
          "TCP is allowed here"),

@@ -22,6 +22,7 @@ from vfc_hil.drives.base import SHARED, DriveProtocol, Feedback, Reading, Verdic
 from vfc_hil.drives.session import DriveInfo
 from vfc_hil.rundir.samples import SampleLog, read_samples
 from vfc_hil.runtime.loop import CyclicLoop, LoopResult, LoopSettings
+from vfc_hil.runtime.spin import SpinSettings
 
 PERIOD = 0.0025
 CYCLES = 40
@@ -161,13 +162,15 @@ class ToyBus(can.BusABC):
         raise AssertionError("recv is overridden")
 
 
-def run_toy(tmp_path: Path, bus: ToyBus, lockstep: bool = True) -> tuple[LoopResult, Path]:
+def run_toy(
+    tmp_path: Path, bus: ToyBus, lockstep: bool = True, spin: SpinSettings | None = None
+) -> tuple[LoopResult, Path]:
     cfg = load_config(None)
     field = build_field(cfg)
     settings = LoopSettings(
-        period_s=PERIOD, cycles=CYCLES, lockstep=lockstep, feedback_timeout_s=0.01, spin_s=0.0,
-        status_interval_s=1.0, shutdown_cycles=5,
-        max_missed_cycles=2, heartbeat_timeout_s=1e9, max_malformed_cycles=2,
+        period_s=PERIOD, cycles=CYCLES, lockstep=lockstep, feedback_timeout_s=0.01,
+        spin_s=0.0 if spin is None else spin.max_s, status_interval_s=1.0, shutdown_cycles=5,
+        max_missed_cycles=2, heartbeat_timeout_s=1e9, max_malformed_cycles=2, spin=spin,
     )  # fmt: skip
     # Positions in revolutions: one unit per revolution.
     infos = [DriveInfo(n, 1.0, 1) for n in (1, 2)]
@@ -486,6 +489,41 @@ def test_in_real_time_a_frame_that_comes_as_the_deadline_nears_is_no_answer_eith
     assert np.ptp(read_samples(path)["q1"]) == 0.0  # every sample is the drive's own answer
 
 
+def test_the_loop_spins_as_its_wake_ups_need_and_counts_what_it_spun(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Real time: each wait is given the adaptive spin's length, and its wake-up is the spin's
+    to learn from: quiet ones narrow it window by window, one it did not cover widens it for
+    the next cycle at once. The spin's total and its last length are the run's figures."""
+    import vfc_hil.runtime.loop
+    from vfc_hil.runtime.loop import Wake
+
+    bus = ToyBus()
+    asked: list[float] = []
+    spun = 5e-6
+
+    def wait_until(clock: Any, deadline: float, spin_s: float, before_spin: Any = None) -> Wake:
+        bus.now = max(bus.now, deadline)
+        if before_spin is not None:
+            before_spin()
+        asked.append(spin_s)
+        late = 2 * spin_s if len(asked) == AT else 1e-6  # one wake-up it did not cover
+        return Wake(late, spun)
+
+    monkeypatch.setattr(vfc_hil.runtime.loop, "wait_until", wait_until)
+    spin = SpinSettings(max_s=3e-4, adaptive=True, min_s=2e-5, quantile=0.99, margin=1.5,
+                        window_cycles=2, narrow_s=PERIOD, period_s=PERIOD)  # fmt: skip
+    result, _ = run_toy(tmp_path, bus, lockstep=False, spin=spin)
+    assert result.outcome == "completed"
+    assert asked[0] == 3e-4  # nothing known yet: the bound
+    assert asked[1] == asked[0] > asked[2] > asked[4] > asked[AT - 1]  # narrowing a window each
+    assert asked[AT] == pytest.approx(2 * asked[AT - 1] * 1.5)  # widened at once
+    assert result.timing.spin_widened == 1
+    assert result.timing.spun_s == pytest.approx(spun * CYCLES)  # the run's, not the stop's
+    assert result.timing.spin_s is not None
+    assert result.timing.spin_s <= asked[-1]
+
+
 FLOOD_FRAME_S = 1e-4  # the bus time a foreign frame takes
 MAX_FLOOD = 200_000  # frames: a wait still reading them by then never ends (20 s of bus time)
 
@@ -547,7 +585,16 @@ def test_the_wait_for_a_deadline_drains_as_its_spin_begins() -> None:
         slept.append(s)
         now[0] += s
 
-    wait_until(clock, 0.0025, 0.0003, before_spin=lambda: seen.append(now[0]), sleep=sleep)
+    wake = wait_until(clock, 0.0025, 0.0003, before_spin=lambda: seen.append(now[0]), sleep=sleep)
     assert slept == [pytest.approx(0.0022, abs=1e-5)]
     assert seen == [pytest.approx(0.0022, abs=1e-5)]  # after the sleep, before the spin
     assert 0.0025 <= now[0] < 0.0025 + 1e-5  # the spin ended on the deadline
+    # What the adaptive spin is told: ready one clock read after the spin was to begin; the rest
+    # spun (the last read, on the deadline, ends it).
+    assert wake.late_s == pytest.approx(1e-6, abs=1e-9)
+    assert wake.spun_s == pytest.approx(0.0003 - 1e-6, abs=2e-6)
+    # The work ran past the spin's beginning: no sleep, so no wake-up to learn from.
+    now[0] = 0.0024
+    late = wait_until(clock, 0.0025, 0.0003, sleep=sleep)
+    assert late.late_s is None
+    assert late.spun_s == pytest.approx(0.0001, abs=2e-6)

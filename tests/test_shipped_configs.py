@@ -19,6 +19,7 @@ from vfc_hil.config import load_config, shipped
 QUICK = ("--duration", "0.05", "--no-figures", "--set", "run.steady_state_from_s=0")
 FIRST_LINES = [
     ("arm", "The paper's experiment, CICESE arm, simulated arm embedded on an in-process CAN bus"),
+    ("arm-2khz", "The paper's experiment at 2 kHz: arm.yaml with a period of 0.5 ms"),
     ("arm-adaptive", "The paper's experiment with adaptive Coulomb friction compensation, the "
      "level not told"),
     ("arm-mit", "The paper's experiment on two MIT mini-cheetah actuators, simulated actuators "

@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
 """Benchmark: the real-time loop against the embedded simulated arm, and the lockstep speed.
 
-For each rate it runs `vfc-hil run` in real time (a child process, so that its CPU time can be
-measured), with telemetry over Zenoh off and on (the difference in compute time is the
-publisher's cost per cycle in the loop), and prints the SYNC lateness p50/p99/max, the deadline
-misses, the CPU used (a cycle: the whole process's, and without the embedded arm's, which
-answers inside the loop's sends: what the service alone costs), the samples the publisher
-dropped, then
-a lockstep run's speed in simulated seconds per wall-clock second. The physical limit beside
+For each rate it runs `vfc-hil run` in real time (a child process), first with the fixed spin
+before each deadline (`loop.spin_adaptive=false`: `loop.spin_s` every cycle), then with the
+adaptive one (the default) with telemetry over Zenoh off and on (the difference in compute time
+is the publisher's cost per cycle in the loop), and prints the SYNC lateness p50/p99/max, the
+deadline misses, the CPU of the cyclic phase a cycle (the process's, every thread; of it the
+spin, the embedded arm's, which answers inside the loop's sends, and the rest: the service's
+own work), the spin the adaptive one settled on, the samples the publisher dropped, then a
+lockstep run's speed in simulated seconds per wall-clock second. The physical limit beside
 them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (docs/performance.md).
 
 Beside each rate, the machine's floor: a bare loop of the same period that only waits for its
@@ -24,6 +25,12 @@ CAP_SYS_NICE; a refusal is printed, and the runs go on without it); `--priority 
 scheduler alone.
 
     python tools/bench_loop.py [--config configs/arm.yaml ...] [--duration 20] [--priority 50]
+    python tools/bench_loop.py --profile [--config configs/arm.yaml] [--duration 10]
+
+`--profile` runs one lockstep run of the first configuration under cProfile instead (no waits:
+the cycles' work alone, telemetry off, no controlled stop) and prints where the service's own
+time goes a cycle, function by function (its own time, the embedded arm's and the plant's left
+out), profiler overhead included: where to look, not the figure itself.
 
 Each configuration is one drive protocol (default: CiA 402, ODrive CANSimple, MIT mini-cheetah).
 """
@@ -44,7 +51,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
-RATES_HZ = (400, 1000)
+RATES_HZ = (400, 1000, 2000)
 P99_TARGET_US_400 = 100.0
 MISS_TARGET_1K = 0.001
 LOCKSTEP_TARGET = 10.0
@@ -59,6 +66,10 @@ DEFAULT_PRIORITY = 50  # SCHED_FIFO: the kernel's threaded interrupt handlers' l
 BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
 SPIN_S = 0.0003  # the loop's loop.spin_s default: the floor waits as the loop does
 FEEDBACK_FRACTION = 0.85  # the feedback deadline, a fraction of the period at 1 kHz
+# Where the default loop.sync_send_tolerance_s (0.5 ms) is not shorter than that deadline (2 kHz):
+# this fraction of the period, as configs/arm-2khz.yaml has it.
+SYNC_TOLERANCE_FRACTION = 0.4
+SYNC_TOLERANCE_S = 0.0005  # the default
 # One per drive protocol: CiA 402, ODrive CANSimple, MIT mini-cheetah.
 CONFIGS = (Path("configs/arm.yaml"), Path("configs/arm-odrive.yaml"), Path("configs/arm-mit.yaml"))
 
@@ -158,24 +169,48 @@ def run(
     return summary, wall, cpu
 
 
+def cycle_cpu(summary: dict[str, Any]) -> str:
+    """The cyclic phase's CPU a cycle, and its parts: the spin, the embedded arm, the rest."""
+    t = summary["timing"]
+    cycles = max(1, summary["cycles"])
+    cpu, thread, spun = t["cpu_s"], t["thread_cpu_s"], t["spun_s"]
+    arm = summary.get("simulator_busy_s") or 0.0
+    work = thread - spun - arm
+
+    def us(v: float) -> str:
+        return f"{1e6 * v / cycles:.0f} us"
+
+    return (f"CPU a cycle {us(cpu)} = spin {us(spun)} + arm {us(arm)} + loop's work {us(work)} "
+            f"+ other threads {us(cpu - thread)}  spin settled {t['spin_us']:.0f} us (widened "
+            f"{t['spin_widened']})")  # fmt: skip
+
+
 def bench(config: Path, duration: float, priority: int, tmp: Path) -> bool:
     """Every rate in real time (telemetry off and on, then the floor), then lockstep, for one
     configuration (one drive protocol); whether it met the targets."""
     ok = True
+    # No controlled stop: lowering the arm takes longer than the run, and its cycles are not
+    # the run's figures.
     base = [f"run.duration_s={duration}", f"run.steady_state_from_s={duration / 2}",
-            f"loop.realtime_priority={priority}"]  # fmt: skip
+            f"loop.realtime_priority={priority}", "stop.controlled=false"]  # fmt: skip
     for hz in RATES_HZ:
         period = 1.0 / hz
         substeps = math.ceil(period / MAX_SUBSTEP_S)  # the plant's step as at 400 Hz
         feedback_s = FEEDBACK_FRACTION * period
+        tolerance = (
+            SYNC_TOLERANCE_S
+            if feedback_s > SYNC_TOLERANCE_S
+            else (SYNC_TOLERANCE_FRACTION * period)
+        )
         sets = [*base, f"loop.period_s={period}", f"loop.feedback_timeout_s={feedback_s}",
-                f"plant.substeps={substeps}",
+                f"plant.substeps={substeps}", f"loop.sync_send_tolerance_s={tolerance}",
                 f"loop.max_missed_cycles={MISSES_TOLERATED}",
                 f"loop.max_gap_s={GAP_TOLERATED_S}", *PATIENT_DRIVES]  # fmt: skip
         compute_p50: dict[bool, float] = {}
-        for telemetry in (False, True):
-            out = tmp / f"{config.stem}-rt{hz}{'-tel' if telemetry else ''}"
-            s, wall, cpu = run(config, out, sets, lockstep=False, telemetry=telemetry)
+        for spin, telemetry in (("fixed", False), ("adaptive", False), ("adaptive", True)):
+            out = tmp / f"{config.stem}-rt{hz}-{spin}{'-tel' if telemetry else ''}"
+            adaptive = f"loop.spin_adaptive={'true' if spin == 'adaptive' else 'false'}"
+            s, wall, cpu = run(config, out, [*sets, adaptive], lockstep=False, telemetry=telemetry)
             t = s["timing"]
             lat = t["lateness_us"]
             # The targets are on deadline misses (feedback late or lost, deadlines skipped
@@ -185,24 +220,20 @@ def bench(config: Path, duration: float, priority: int, tmp: Path) -> bool:
             unused = t["uncertain_syncs"] + t["implausible_samples"]
             if hz == 400:
                 ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
-            else:
+            elif hz == 1000:
                 ok &= rate < MISS_TARGET_1K
-            compute_p50[telemetry] = t["compute_us"]["p50"]
+            if spin == "adaptive":
+                compute_p50[telemetry] = t["compute_us"]["p50"]
             tel = s.get("telemetry") or {}
             drops = f"  dropped {tel.get('dropped')}" if telemetry else ""
-            cycles = max(1, s["cycles"])
-            arm_s = s.get("simulator_busy_s") or 0.0
-            per_cycle = (f"  service CPU a cycle {1e6 * cpu / cycles:.0f} us (its spin "
-                         "before each deadline included), without the embedded arm's "
-                         f"{1e6 * (cpu - arm_s) / cycles:.0f} us")  # fmt: skip
             print(
-                f"  {hz:5d} Hz  telemetry {'on ' if telemetry else 'off'}  lateness p50 "
-                f"{lat['p50']:6.1f} us  p99 {lat['p99']:7.1f} us  max {lat['max']:7.0f} us  "
-                f"misses {misses} ({100 * rate:.3f} %)  samples not used {unused} (slow "
-                f"start {t['uncertain_syncs']}, implausible {t['implausible_samples']})  "
-                f"compute p50 {t['compute_us']['p50']:.0f} us  "
-                f"CPU {100 * cpu / wall:.0f} % of a core{per_cycle}"
-                f"{drops}  steal {s['_steal']}  [{s['outcome']}]"
+                f"  {hz:5d} Hz  spin {spin:8s} telemetry {'on ' if telemetry else 'off'}  "
+                f"lateness p50 {lat['p50']:6.1f} us  p99 {lat['p99']:7.1f} us  max "
+                f"{lat['max']:7.0f} us  misses {misses} ({100 * rate:.3f} %)  samples not used "
+                f"{unused} (slow start {t['uncertain_syncs']}, implausible "
+                f"{t['implausible_samples']})  compute p50 {t['compute_us']['p50']:.0f} us  "
+                f"{cycle_cpu(s)}  (process CPU {100 * cpu / wall:.0f} % of a core, start-up "
+                f"included){drops}  steal {s['_steal']}  [{s['outcome']}]"
             )
         cost = compute_p50[True] - compute_p50[False]
         print(f"  {hz:5d} Hz  publisher cost in the loop: {cost:+.1f} us a cycle (compute p50)")
@@ -224,6 +255,42 @@ def bench(config: Path, duration: float, priority: int, tmp: Path) -> bool:
     return bool(ok)
 
 
+PROFILE_TOP = 25  # functions printed by --profile
+ARM_CODE = ("firmware_sim/", "vfc_hil/plant/")  # the embedded arm's: not the service's work
+SERVICE_CODE = ("vfc_hil/", "site-packages/can/")  # the service's, and python-can's it calls
+
+
+def profile(config: Path, duration: float, tmp: Path) -> None:
+    """One lockstep run under cProfile (a child process); the service's functions by own time."""
+    import pstats
+
+    out, stats = tmp / "profile-run", tmp / "profile.pstats"
+    argv = [sys.executable, "-m", "cProfile", "-o", str(stats), "-m", "vfc_hil", "run", "-c",
+            str(config), "--out", str(out), "--no-figures", "--no-telemetry", "--lockstep",
+            "--duration", str(duration), "--set", "stop.controlled=false",
+            "--set", f"bus.channel=bench-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+    proc = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=600)
+    if proc.returncode != 0:
+        sys.exit(f"bench_loop: the profiled run failed ({proc.returncode}): {proc.stderr.strip()}")
+    cycles = json.loads((out / "summary.json").read_text())["cycles"]
+    rows = []
+    # Stats.stats, keyed by (file, line, function): get_stats_profile keys by name alone, and
+    # "send" or "append" of two modules would be one.
+    table = pstats.Stats(str(stats)).stats  # type: ignore[attr-defined]
+    for (path, line, name), (_, calls, own, _, _) in table.items():
+        ours = any(part in path for part in SERVICE_CODE)
+        if calls >= cycles and ours and not any(part in path for part in ARM_CODE):
+            rows.append((own, calls, f"{Path(path).name}:{line} {name}"))
+    rows.sort(reverse=True)
+    print(f"{config}: {cycles} lockstep cycles under cProfile; the service's functions (and "
+          "python-can's) called at least once a cycle, by own time a cycle (us, profiled; the "
+          "built-ins they call not included):")  # fmt: skip
+    for own, calls, where in rows[:PROFILE_TOP]:
+        print(f"  {1e6 * own / cycles:7.1f} us  {calls / cycles:5.1f} calls  {where}")
+    total = sum(own for own, _, _ in rows)
+    print(f"  {1e6 * total / cycles:7.1f} us a cycle in all of them")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", type=Path, action="append",
@@ -232,11 +299,17 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of each real-time run")
     ap.add_argument("--priority", type=int, default=DEFAULT_PRIORITY,
                     help=f"SCHED_FIFO priority (default {DEFAULT_PRIORITY}; 0: none)")  # fmt: skip
+    ap.add_argument("--profile", action="store_true",
+                    help="profile one lockstep run of the first configuration instead")  # fmt: skip
     ap.add_argument("--floor", nargs=5, type=float, help=argparse.SUPPRESS)  # the child's mode
     args = ap.parse_args()
     if args.floor is not None:
         period, duration, spin, bound, priority = args.floor
         floor(period, duration, spin, bound, int(priority))
+        return 0
+    if args.profile:
+        with tempfile.TemporaryDirectory() as tmp:
+            profile((args.config or CONFIGS)[0], args.duration, Path(tmp))
         return 0
     ok = True
     prio = args.priority or "off"

@@ -150,6 +150,18 @@ loop:
   max_malformed_cycles: 4    # consecutive cycles with a malformed frame from a drive that are
                              # tolerated (counted and ignored); one more stops the run
   spin_s: 0.0003             # sleep until this long before each deadline, then spin on the clock
+                             # (realtime): the spin's upper bound with spin_adaptive, else its length
+  spin_adaptive: true        # spin as long as the recent wake-ups need (how late the sleep
+                             # returned): a high quantile of them times a margin, within
+                             # spin_min_s..spin_s; more wake-ups it did not cover than the
+                             # quantile leaves out, or one a period late, widen it at once
+  spin_min_s: 0.00002        # the adaptive spin's lower bound
+  spin_quantile: 0.99        # of the wake-ups of a window, the one the spin must cover ...
+  spin_margin: 1.3           # ... times this (covering more than 99 % keeps the SYNC lateness
+                             # p99 that of a spin that covers all)
+  spin_window_cycles: 1000   # wake-ups a window: the spin settles on each window's quantile
+  spin_narrow_s: 2.0         # a shorter need lowers the spin with this time constant (a longer
+                             # one raises it at the window's end)
   sync_send_tolerance_s: 0.0005  # realtime: a SYNC whose send takes longer (the loop was
                              # preempted) has no well-known time: that cycle gives no sample (a
                              # fifth of T: a velocity off by at most 20 % in one sample, and

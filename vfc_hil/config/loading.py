@@ -298,7 +298,8 @@ MS_PER_S = 1000
 
 
 def _check_period(cfg: Config) -> None:
-    """The loop's period against the longest gap it tolerates and the run's duration."""
+    """The loop's period against the longest gap it tolerates and the run's duration; the
+    adaptive spin's bounds."""
     lp = cfg.loop
     period = ("loop.period_s", f"{lp.period_s:g} s")
     unit = ""
@@ -311,6 +312,12 @@ def _check_period(cfg: Config) -> None:
             "must be shorter than", period,
         )  # fmt: skip
         raise error if error.path != "loop.period_s" else _with(error, unit)
+    if lp.spin_adaptive and lp.spin_min_s > lp.spin_s:
+        raise order_error(
+            cfg, ("loop.spin_min_s", f"{lp.spin_min_s:g} s"), "must be at most",
+            "must be at least", ("loop.spin_s", f"{lp.spin_s:g} s"),
+            ": the adaptive spin's bounds", because=("loop.spin_adaptive",),
+        )  # fmt: skip
     if cfg.cycles < 1:
         error = order_error(
             cfg, ("run.duration_s", f"{cfg.run.duration_s:g} s"), "is not one cycle of",

@@ -149,6 +149,7 @@ class ControllerConfig:
 
 
 Clock = Literal["realtime", "lockstep"]
+_spin_margin = Range(low=1, message="must be >= 1 (the spin covers the wake-ups it measured)")
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,12 @@ class LoopConfig:
     max_missed_cycles: int = field(metadata=checks(non_negative))
     max_malformed_cycles: int = field(metadata=checks(non_negative))
     spin_s: float = field(metadata=checks(non_negative))
+    spin_adaptive: bool
+    spin_min_s: float = field(metadata=checks(non_negative))
+    spin_quantile: float = field(metadata=checks(positive, below_one))
+    spin_margin: float = field(metadata=checks(_spin_margin))
+    spin_window_cycles: int = field(metadata=checks(positive))
+    spin_narrow_s: float = field(metadata=checks(positive))
     sync_send_tolerance_s: float = field(metadata=checks(positive))
     min_sync_gap_periods: float = field(metadata=checks(below_one))
     send_timeout_s: float = field(metadata=checks(positive))

@@ -116,7 +116,17 @@ class InProcessBus(can.BusABC):
         """The next queued frame that passes the filters: those it skips do not end the wait
         (BusABC.recv(0) would give up at the first), nor extend it."""
         self._check_open()
-        deadline = None if timeout is None else time.monotonic() + max(0.0, timeout)
+        if timeout is not None and timeout <= 0.0:  # a poll (the loop's drains): no clock
+            while True:
+                try:
+                    msg = self._queue.get_nowait()
+                except queue.Empty:
+                    return None, True
+                if msg is None:
+                    self._check_open()
+                elif self._matches_filters(msg):
+                    return msg, True
+        deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             wait = None if deadline is None else max(0.0, deadline - time.monotonic())
             try:

@@ -38,6 +38,7 @@ from .precheck import check_task
 from .realtime import realtime_settings
 from .safety import SafetyLimits, SafetyMonitor, TorqueSlew, plausibility_from_config
 from .signals import NotedSignal, Stalled
+from .spin import SpinSettings
 from .stopping import ControlledStop, StopSettings
 
 MS_PER_S = 1e3
@@ -200,6 +201,7 @@ class DriveLifecycle:
             lockstep=self.lockstep,
             feedback_timeout_s=lp.lockstep_timeout_s if self.lockstep else lp.feedback_timeout_s,
             spin_s=lp.spin_s,
+            spin=_spin_settings(cfg) if lp.spin_adaptive else None,
             status_interval_s=lp.status_interval_s,
             shutdown_cycles=_shutdown_cycles(cfg),
             max_missed_cycles=lp.max_missed_cycles,
@@ -251,6 +253,20 @@ def _miss_window(cfg: Config) -> dict[str, int]:
     lp = cfg.loop
     window = max(1, round(lp.miss_window_s / lp.period_s))
     return {"miss_window_cycles": window, "max_window_misses": int(lp.max_miss_fraction * window)}
+
+
+def _spin_settings(cfg: Config) -> SpinSettings:
+    lp = cfg.loop
+    return SpinSettings(
+        max_s=lp.spin_s,
+        adaptive=lp.spin_adaptive,
+        min_s=lp.spin_min_s,
+        quantile=lp.spin_quantile,
+        margin=lp.spin_margin,
+        window_cycles=lp.spin_window_cycles,
+        narrow_s=lp.spin_narrow_s,
+        period_s=lp.period_s,
+    )
 
 
 def _shutdown_cycles(cfg: Config) -> int:

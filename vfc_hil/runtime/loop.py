@@ -2,7 +2,8 @@
 
 Each cycle is read -> update -> write: housekeeping (frames that came since the last cycle,
 heartbeats, signals, a remote stop, the gap since the last used sample), wait for the cycle's
-deadline (`vfc_hil.runtime.schedule`), start the cycle (CiA 402: SYNC), collect every drive's answer
+deadline (`vfc_hil.runtime.schedule`; the spin before it as long as the wake-ups need,
+`vfc_hil.runtime.spin`), start the cycle (CiA 402: SYNC), collect every drive's answer
 to it within the feedback deadline, step the controller on the positions, check the step against
 the safety limits, send each drive its torque. The loop alone reads the bus while it runs, so
 every frame (feedback, EMCY, heartbeat, anyone else's) is seen in order by one thread. What the
@@ -42,7 +43,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import can
 
@@ -56,6 +57,7 @@ from .histogram import DurationHistogram
 from .safety import SafetyMonitor, SamplePlausibility, TorqueSlew
 from .schedule import Schedule
 from .signals import NotedSignal, Stalled, Terminated, signals_noted
+from .spin import Spin, SpinSettings
 from .stopping import ControlledStop, Phase
 
 
@@ -162,6 +164,11 @@ class Timing:
     ambiguous_answers: int = 0  # untagged answers not used: an earlier request was still open
     skipped_cycles: int = 0  # deadlines skipped after the loop itself overran whole periods
     loop_s: float = 0.0  # wall-clock time of the cyclic phase, first SYNC to last RPDO
+    cpu_s: float = 0.0  # the process's CPU time over the cyclic phase, every thread's
+    thread_cpu_s: float = 0.0  # of it, the loop's thread's (the rest: telemetry, watchdogs)
+    spun_s: float = 0.0  # of it, the spins before the deadlines (the core burnt waiting)
+    spin_s: float | None = None  # the spin at the end of the cyclic phase (None: lockstep)
+    spin_widened: int = 0  # wake-ups the adaptive spin did not cover, each widening it at once
 
 
 @dataclass
@@ -246,6 +253,7 @@ class LoopSettings:
     # More missed cycles than this among any `miss_window_cycles` in a row stop the run.
     miss_window_cycles: int = 1
     max_window_misses: int = 2**31
+    spin: SpinSettings | None = None  # the spin adapted to the wake-ups; None: spin_s, fixed
 
 
 @dataclass
@@ -285,6 +293,8 @@ class CyclicLoop:
         slew: TorqueSlew | None = None,
         events: Events | None = None,
         hold: ControlledStop | None = None,
+        cpu_clock: Clock = time.process_time,
+        thread_cpu_clock: Clock = time.thread_time,
     ) -> None:
         self.bus = bus
         self.protocol = protocol
@@ -296,6 +306,9 @@ class CyclicLoop:
         self.drives = drives
         self.log = log
         self.clock = clock
+        self.cpu_clock = cpu_clock
+        self.thread_cpu_clock = thread_cpu_clock
+        self._spin = None if settings.spin is None else Spin(settings.spin)
         self.status = status
         self.telemetry = telemetry
         self.events = telemetry if events is None else events
@@ -614,6 +627,7 @@ class CyclicLoop:
         where the cause allows it (category 1), then torque off (category 0)."""
         s = self.s
         t0 = self._t0 = self.clock()
+        cpu0, thread0 = self.cpu_clock(), self.thread_cpu_clock()
         with contextlib.ExitStack() as stack:
             if self.signals is None:
                 self._signals = stack.enter_context(signals_noted())
@@ -626,6 +640,9 @@ class CyclicLoop:
             except BaseException as exc:  # every way out, a bug's too
                 ended = exc
             stopped_at = self.clock()
+            self._time_the_cycles(
+                stopped_at - t0, self.cpu_clock() - cpu0, self.thread_cpu_clock() - thread0
+            )
             decided = st.cycle
             record, ended = self._controlled_stop(ended, st, t0)  # before anything else
             torque_off = self.clock()
@@ -642,8 +659,15 @@ class CyclicLoop:
                 with contextlib.suppress(LogFault):
                     self._log(*self._stop_row)
             self._last_status()
-            self.timing.loop_s = stopped_at - t0
             return self._result(ended, st, t0, stopped_at)
+
+    def _time_the_cycles(self, loop_s: float, cpu_s: float, thread_cpu_s: float) -> None:
+        timing = self.timing
+        timing.loop_s, timing.cpu_s, timing.thread_cpu_s = loop_s, cpu_s, thread_cpu_s
+        if not self.s.lockstep:
+            spin = self._spin
+            timing.spin_s = self.s.spin_s if spin is None else spin.spin_s
+            timing.spin_widened = 0 if spin is None else spin.widened
 
     def _controlled_stop(
         self, ended: BaseException | None, st: CycleState, t0: float
@@ -771,7 +795,14 @@ class CyclicLoop:
             if s.lockstep:
                 self._drain()
             else:
-                wait_until(clock, slot.deadline, s.spin_s, before_spin=self._drain)
+                spin = self._spin
+                wake = wait_until(
+                    clock, slot.deadline, s.spin_s if spin is None else spin.spin_s, self._drain
+                )
+                if wake is not None:  # None: a stand-in's (tests)
+                    timing.spun_s += wake.spun_s
+                    if spin is not None and wake.late_s is not None:
+                        spin.woke(wake.late_s)
                 if self._open is not None and self._window is None:
                     self._drain()
             t_sync = clock()  # the cycle starts now: python-can's send time is not lateness
@@ -1198,23 +1229,34 @@ def _describe_escalation(exc: BaseException, hold: ControlledStop) -> str:
     return f"{why} (controlled stop {hold.phase.value}, {hold.elapsed_s:.2f} s in)"
 
 
+class Wake(NamedTuple):
+    """How a wait went: how long after the spin was meant to begin the sleep and `before_spin`
+    were done (None: no sleep, the cycle's work ran past that time), and how long it spun."""
+
+    late_s: float | None
+    spun_s: float
+
+
 def wait_until(
     clock: Clock,
     deadline: float,
     spin_s: float,
     before_spin: Callable[[], None] | None = None,
     sleep: Callable[[float], None] = time.sleep,
-) -> None:
+) -> Wake:
     """Sleep until `spin_s` before `deadline`, then spin on `clock`: a sleep alone wakes up to
     tens of microseconds late, a spin alone burns the core. `before_spin` runs between the two,
     in the spin's time. (`tools/bench_loop.py` runs it bare, for the machine's own floor.)"""
-    coarse = deadline - spin_s - clock()
+    begin = deadline - spin_s
+    coarse = begin - clock()
     if coarse > 0.0:
         sleep(coarse)
     if before_spin is not None:
         before_spin()
-    while clock() < deadline:
-        pass
+    now = ready = clock()
+    while now < deadline:
+        now = clock()
+    return Wake(ready - begin if coarse > 0.0 else None, now - ready)
 
 
 def describe_ending(

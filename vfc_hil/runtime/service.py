@@ -130,6 +130,17 @@ def check_can_config(cfg: Config) -> None:
             ", or a late TPDO would pass for the next cycle's; lower the timeout with the period",
             because=("loop.clock",),
         )  # fmt: skip
+    if lp.clock == "realtime" and lp.sync_send_tolerance_s >= lp.feedback_timeout_s:
+        # A SYNC whose send took the whole feedback wait would still give a sample: one whose
+        # Euler interval is off by up to the period (at 2 kHz the default tolerance is a period).
+        raise order_error(
+            cfg, ("loop.sync_send_tolerance_s", f"{lp.sync_send_tolerance_s:g} s"),
+            "must be shorter than", "must be longer than",
+            ("loop.feedback_timeout_s", f"{lp.feedback_timeout_s:g} s"),
+            ": a SYNC that took so long to send is no cycle start to take a sample on; a fifth "
+            "of loop.period_s keeps an Euler velocity within 20 %",
+            because=("loop.clock",),
+        )  # fmt: skip
     interface = cfg.bus.get("interface")
     if cfg.simulator.embedded and not in_process(cfg.bus):
         label, i, key = cfg.origins.blame(["simulator.embedded", "bus.interface"])
@@ -363,6 +374,11 @@ def timing_summary(timing: Timing) -> dict[str, Any]:
         "ambiguous_answers": timing.ambiguous_answers,
         "skipped_cycles": timing.skipped_cycles,
         "loop_s": timing.loop_s,
+        "cpu_s": timing.cpu_s,
+        "thread_cpu_s": timing.thread_cpu_s,
+        "spun_s": timing.spun_s,
+        "spin_us": None if timing.spin_s is None else timing.spin_s * US_PER_S,
+        "spin_widened": timing.spin_widened,
         "compute_us": {"p50": pct(timing.compute, 0.5), "p99": pct(timing.compute, 0.99)},
         "feedback_us": {
             "p50": pct(timing.feedback, 0.5),
