@@ -7,7 +7,7 @@
 #
 # - the feedback deadline inside the period (loop.feedback_timeout_s 0.4 ms);
 # - a SYNC whose send took longer than loop.sync_send_tolerance_s gives no sample, and that
-#   must be shorter than the feedback deadline: 0.2 ms (the embedded arm answers inside that
+#   must be at most the feedback deadline: 0.2 ms (the embedded arm answers inside that
 #   send, in about 80 us at the median here);
 # - the embedded arm's plant one RK4 step a period (plant.substeps 1: 0.5 ms, finer than
 #   arm.yaml's four of 0.625 ms), so that its answer fits in that tolerance.

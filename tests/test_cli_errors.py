@@ -125,7 +125,7 @@ NO_SOCKETCAN = (
          "lower the timeout with the period"),
         (["run", "-c", ARM, "--no-telemetry", "--set", "loop.period_s=0.0005", "--set",
           "loop.feedback_timeout_s=0.0004"],
-         "vfc-hil: error: --set: loop.feedback_timeout_s: (0.0004 s) must be longer than "
+         "vfc-hil: error: --set: loop.feedback_timeout_s: (0.0004 s) must be at least "
          "loop.sync_send_tolerance_s (0.0005 s): a SYNC that took so long to send is no cycle "
          "start to take a sample on; a fifth of loop.period_s keeps an Euler velocity within "
          "20 %"),

@@ -109,9 +109,12 @@ def test_run_summary_has_timing_and_drive_states(tmp_path: Path) -> None:
         "lateness_us", "deadline_misses", "feedback_misses", "uncertain_syncs",
         "implausible_samples", "ambiguous_answers", "skipped_cycles",
         "compute_us",
-        "feedback_us", "loop_s",
+        "feedback_us", "loop_s", "cpu_s", "thread_cpu_s", "spun_s", "spin_us", "spin_widened",
     }  # fmt: skip
     assert timing["deadline_misses"] == timing["feedback_misses"] == 0
+    # Lockstep: no deadline, so no spin; the CPU of its cycles is counted all the same.
+    assert (timing["spun_s"], timing["spin_us"], timing["spin_widened"]) == (0.0, None, 0)
+    assert 0.0 < timing["thread_cpu_s"] <= timing["cpu_s"]
     assert set(timing["lateness_us"]) == {"p50", "p99", "max"}
     assert set(timing["compute_us"]) == {"p50", "p99"}
     assert timing["compute_us"]["p50"] > 0

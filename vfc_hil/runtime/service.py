@@ -130,12 +130,12 @@ def check_can_config(cfg: Config) -> None:
             ", or a late TPDO would pass for the next cycle's; lower the timeout with the period",
             because=("loop.clock",),
         )  # fmt: skip
-    if lp.clock == "realtime" and lp.sync_send_tolerance_s >= lp.feedback_timeout_s:
+    if lp.clock == "realtime" and lp.sync_send_tolerance_s > lp.feedback_timeout_s:
         # A SYNC whose send took the whole feedback wait would still give a sample: one whose
         # Euler interval is off by up to the period (at 2 kHz the default tolerance is a period).
         raise order_error(
             cfg, ("loop.sync_send_tolerance_s", f"{lp.sync_send_tolerance_s:g} s"),
-            "must be shorter than", "must be longer than",
+            "must be at most", "must be at least",
             ("loop.feedback_timeout_s", f"{lp.feedback_timeout_s:g} s"),
             ": a SYNC that took so long to send is no cycle start to take a sample on; a fifth "
             "of loop.period_s keeps an Euler velocity within 20 %",
