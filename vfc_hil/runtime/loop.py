@@ -792,6 +792,7 @@ class CyclicLoop:
             # (whose answers would otherwise be taken for this cycle's) drains what the spin
             # brought once more, right before its start, unless its answers' reception stamps
             # place them (a frame stamped before the start is no answer to it).
+            wake = None
             if s.lockstep:
                 self._drain()
             else:
@@ -799,16 +800,20 @@ class CyclicLoop:
                 wake = wait_until(
                     clock, slot.deadline, s.spin_s if spin is None else spin.spin_s, self._drain
                 )
-                if wake is not None:  # None: a stand-in's (tests)
-                    timing.spun_s += wake.spun_s
-                    if spin is not None and wake.late_s is not None:
-                        spin.woke(wake.late_s)
                 if self._open is not None and self._window is None:
                     self._drain()
             t_sync = clock()  # the cycle starts now: python-can's send time is not lateness
             self._send_start(start)
+            if wake is not None:  # after the start: between the deadline and it, nothing more
+                self._learn(wake)
             self._start_t = slot.cycle * s.period_s if s.lockstep else t_sync
             self._cycle(st, slot.deadline, t_sync, tag)
+
+    def _learn(self, wake: Wake) -> None:
+        """The wait's figures, and the adaptive spin told its wake-up."""
+        self.timing.spun_s += wake.spun_s
+        if self._spin is not None and wake.late_s is not None:
+            self._spin.woke(wake.late_s)
 
     def _housekeeping(self, st: CycleState) -> None:
         """Between cycles: what came since the last one, the heartbeats, a signal, a remote
