@@ -64,6 +64,11 @@ STEAL_FIELD = 7  # /proc/stat cpu line: user nice system idle iowait irq softirq
 WARNED: set[str] = set()  # warnings of the runs, each printed once
 DEFAULT_PRIORITY = 50  # SCHED_FIFO: the kernel's threaded interrupt handlers' level, below 99
 BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
+BITRATE = 1_000_000  # classic CAN's highest
+# A classic frame with an 11-bit id: 44 bits and 8 a data byte, 3 of interframe space, and at
+# most one stuff bit for every 4 of the 34 + 8 n that are stuffed (the worst case).
+FRAME_BITS, BYTE_BITS, IFS_BITS, STUFFED_BITS, STUFF_RUN = 44, 8, 3, 34, 4
+BUS_SHORT_S, BUS_LONG_S = 0.1, 0.3  # two lockstep runs: the difference is the cycles' frames
 SPIN_S = 0.0003  # the loop's loop.spin_s default: the floor waits as the loop does
 FEEDBACK_FRACTION = 0.85  # the feedback deadline, a fraction of the period at 1 kHz
 # Where the default loop.sync_send_tolerance_s (0.5 ms) is not shorter than that deadline (2 kHz):
@@ -157,16 +162,47 @@ def run(
     proc = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=600)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
+    if proc.returncode != 0 and not (out / "summary.json").is_file():
         sys.exit(f"bench_loop: vfc-hil run failed ({proc.returncode}): {proc.stderr.strip()}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
+    if proc.returncode != 0:  # it stopped (starved at a rate too high, say): said, and counted
+        print(f"  stopped: {summary.get('stop_reason')}")
     summary["_steal"] = steal_percent(ticks, cpu_ticks())
     for warning in summary.get("warnings", []):
         if warning not in WARNED:
             WARNED.add(warning)
             print(f"  warning: {warning}")
     return summary, wall, cpu
+
+
+def frame_bits(dlc: int, stuffing: bool = False) -> int:
+    """A classic frame's bit times on the wire, interframe space in; with `stuffing`, the
+    worst case of its stuff bits too."""
+    stuffed = (STUFFED_BITS + BYTE_BITS * dlc - 1) // STUFF_RUN if stuffing else 0
+    return FRAME_BITS + BYTE_BITS * dlc + IFS_BITS + stuffed
+
+
+def bus_bits(config: Path, tmp: Path) -> tuple[float, float, float]:
+    """(frames, bit times without stuffing, with the worst case of it) a cycle on the bus,
+    both directions, from the CAN logs of two short lockstep runs (their difference: the
+    start-up's frames cancel)."""
+    got = []
+    for duration in (BUS_SHORT_S, BUS_LONG_S):
+        out, log = tmp / f"{config.stem}-bus-{duration}", tmp / f"{config.stem}-{duration}.csv"
+        argv = [sys.executable, "-m", "vfc_hil", "run", "-c", str(config), "--out", str(out),
+                "--no-figures", "--no-telemetry", "--lockstep", "--duration", str(duration),
+                "--can-log", str(log), "--set", "stop.controlled=false",
+                "--set", f"bus.channel=bench-{uuid.uuid4().hex[:8]}"]  # fmt: skip
+        proc = subprocess.run(argv, capture_output=True, text=True, check=False, timeout=600)
+        if proc.returncode != 0:
+            sys.exit(f"bench_loop: the bus run failed ({proc.returncode}): {proc.stderr.strip()}")
+        dlcs = [int(line.split(",")[5]) for line in log.read_text().splitlines()[1:]]
+        cycles = json.loads((out / "summary.json").read_text())["cycles"]
+        bare, worst = sum(frame_bits(n) for n in dlcs), sum(frame_bits(n, True) for n in dlcs)
+        got.append((cycles, len(dlcs), bare, worst))
+    (c1, f1, b1, w1), (c2, f2, b2, w2) = got
+    return (f2 - f1) / (c2 - c1), (b2 - b1) / (c2 - c1), (w2 - w1) / (c2 - c1)
 
 
 def cycle_cpu(summary: dict[str, Any]) -> str:
@@ -189,11 +225,23 @@ def bench(config: Path, duration: float, priority: int, tmp: Path) -> bool:
     """Every rate in real time (telemetry off and on, then the floor), then lockstep, for one
     configuration (one drive protocol); whether it met the targets."""
     ok = True
+    frames, bits, worst = bus_bits(config, tmp)
+    bus_hz, worst_hz = BITRATE / bits, BITRATE / worst
+    print(f"  bus: {frames:.1f} frames a cycle, {bits:.0f} bit times ({worst:.0f} with the worst "
+          f"case of stuffing): 1 Mbit/s classic CAN carries at most {bus_hz:.0f} cycles a second "
+          f"({worst_hz:.0f})")  # fmt: skip
     # No controlled stop: lowering the arm takes longer than the run, and its cycles are not
     # the run's figures.
     base = [f"run.duration_s={duration}", f"run.steady_state_from_s={duration / 2}",
             f"loop.realtime_priority={priority}", "stop.controlled=false"]  # fmt: skip
     for hz in RATES_HZ:
+        if hz > bus_hz:
+            print(f"  {hz:5d} Hz  not run: beyond what the bus carries ({bus_hz:.0f} Hz)")
+            continue
+        if hz > worst_hz:
+            print(f"  {hz:5d} Hz  at the bus's limit: {100 * hz / bus_hz:.0f} % of 1 Mbit/s "
+                  "without stuffing, beyond it with the worst case (on a real bus: CAN FD, or "
+                  "fewer frames)")  # fmt: skip
         period = 1.0 / hz
         substeps = math.ceil(period / MAX_SUBSTEP_S)  # the plant's step as at 400 Hz
         feedback_s = FEEDBACK_FRACTION * period
@@ -218,6 +266,7 @@ def bench(config: Path, duration: float, priority: int, tmp: Path) -> bool:
             misses = t["deadline_misses"]
             rate = misses / max(1, s["cycles"])
             unused = t["uncertain_syncs"] + t["implausible_samples"]
+            ok &= s["outcome"] == "completed"
             if hz == 400:
                 ok &= misses == 0 and lat["p99"] < P99_TARGET_US_400
             elif hz == 1000:
