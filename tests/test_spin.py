@@ -1,6 +1,7 @@
 """The adaptive spin before each deadline (vfc_hil.runtime.spin), told its wake-ups as a fake
-clock would make them: it settles on what a high quantile of them needs, widens at once for one
-it did not cover, narrows slowly, and stays within its bounds."""
+clock would make them: it settles on what a high quantile of them needs, widens at once for a
+burst of wake-ups it did not cover or a stall (not for a lone late one), narrows slowly, and
+stays within its bounds."""
 
 from __future__ import annotations
 

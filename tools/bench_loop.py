@@ -6,10 +6,12 @@ before each deadline (`loop.spin_adaptive=false`: `loop.spin_s` every cycle), th
 adaptive one (the default) with telemetry over Zenoh off and on (the difference in compute time
 is the publisher's cost per cycle in the loop), and prints the SYNC lateness p50/p99/max, the
 deadline misses, the CPU of the cyclic phase a cycle (the process's, every thread; of it the
-spin, the embedded arm's, which answers inside the loop's sends, and the rest: the service's
-own work), the spin the adaptive one settled on, the samples the publisher dropped, then a
-lockstep run's speed in simulated seconds per wall-clock second. The physical limit beside
-them: two drives on 1 Mbit/s classic CAN saturate the bus at about 2 kHz (docs/performance.md).
+spin, the embedded arm's, which answers inside the loop's sends, the loop's own work, and the
+other threads: telemetry, watchdogs), the spin the adaptive one settled on, the samples the
+publisher dropped, then a lockstep run's speed in simulated seconds per wall-clock second. A
+rate beyond what 1 Mbit/s classic CAN carries for the protocol's frames (counted from the CAN
+logs of two short lockstep runs) is not run, and one at its limit is said: two drives saturate
+the bus at about 2 kHz (docs/performance.md).
 
 Beside each rate, the machine's floor: a bare loop of the same period that only waits for its
 deadlines (the loop's own `wait_until`, same spin, same priority, its own process) for as long,

@@ -168,7 +168,7 @@ class Timing:
     thread_cpu_s: float = 0.0  # of it, the loop's thread's (the rest: telemetry, watchdogs)
     spun_s: float = 0.0  # of it, the spins before the deadlines (the core burnt waiting)
     spin_s: float | None = None  # the spin at the end of the cyclic phase (None: lockstep)
-    spin_widened: int = 0  # wake-ups the adaptive spin did not cover, each widening it at once
+    spin_widened: int = 0  # late wake-ups that widened the adaptive spin at once (burst, stall)
 
 
 @dataclass
