@@ -51,7 +51,7 @@ class Spin:
     def __init__(self, s: SpinSettings) -> None:
         self.s = s
         self.spin_s = s.max_s
-        self.widened = 0  # wake-ups that widened it at once
+        self.widened = 0  # times a late wake-up widened it at once
         self._window = DurationHistogram(RESOLUTION_S, s.max_s + RESOLUTION_S)
         self._uncovered = 0  # of this window's wake-ups
         self._allowed = math.floor((1.0 - s.quantile) * s.window_cycles)
@@ -66,9 +66,10 @@ class Spin:
             return
         if late_s > self.spin_s:
             self._uncovered += 1
-            if self._uncovered > self._allowed or late_s >= s.period_s:
+            wider = min(s.max_s, late_s * s.margin)
+            if wider > self.spin_s and (self._uncovered > self._allowed or late_s >= s.period_s):
                 self.widened += 1
-                self.spin_s = min(s.max_s, max(late_s * s.margin, self.spin_s))
+                self.spin_s = wider
         window = self._window
         window.add(late_s)
         if window.count >= s.window_cycles:
