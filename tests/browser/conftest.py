@@ -47,6 +47,7 @@ VIEWPORT: Final = {"width": 1400, "height": 1000}
 URL_TIMEOUT_S: Final = 20.0  # `vfc-hil view` imports zenoh and numpy before it prints its URL
 STOP_TIMEOUT_S: Final = 10.0
 POLL_S: Final = 0.05
+PAGE_RUN_STALL_S: Final = 5.0  # the page's service's stall bound (Arm.run_args)
 VIEW_URL: Final = re.compile(r"^vfc-hil view: (http://127\.0\.0\.1:\d+/) ")
 
 
@@ -249,12 +250,14 @@ class Arm:
 
     def run_args(self, out: Path, *more: str) -> list[str]:
         """The page's service: its runs stop in category 0, as the suite's in-process ones do
-        (tests/conftest.py): a controlled stop would lower the arm for half a minute more."""
+        (tests/conftest.py): a controlled stop would lower the arm for half a minute more. Its
+        stall bound is longer than the default: it starts beside chromium and the view, on two
+        cores, and a start-up starved for 1.75 s once stopped it before its first cycle."""
         return [
             "run", "--config", str(CONFIGS / "arm.yaml"), "--out", str(out), "--no-figures",
             "--set", f"zenoh.listen=['{self.endpoint}']", "--set", f"arm.name={self.name}",
             "--set", f"bus.channel={self.channel}", "--set", "stop.controlled=false",
-            *tolerant(), *more,
+            "--set", f"loop.stall_timeout_s={PAGE_RUN_STALL_S}", *tolerant(), *more,
         ]  # fmt: skip
 
     def view_args(self, *more: str) -> list[str]:
