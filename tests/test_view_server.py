@@ -421,16 +421,20 @@ def test_a_new_runs_start_up_events_before_its_first_sample_survive_the_reset() 
     hub.add_event(running)
     hub.add_batch(rows(range(0, 4)), 0)  # the new run's cycles: a reset
     hub.flush()
-    got = page.get(0.0)
-    assert got is not None
-    after = [m for m in got[[m.event for m in got].index("reset") + 1 :] if m.event == "event"]
     # The page cleared its list on reset: the new run's events, after the old service went,
     # come again; the old run's last one (before it went) does not.
-    assert [m.data for m in after] == [starting, running]
+    assert events_after_reset(hub, page) == [starting, running]
+
+
+def events_after_reset(hub: Hub, page: Any) -> list[dict[str, Any]]:
+    """The events `page` was sent after its reset; a page that comes now gets the same."""
+    got = page.get(0.0)
+    assert got is not None
+    after = [m.data for m in got[[m.event for m in got].index("reset") + 1 :] if m.event == "event"]
     late = hub.subscribe().get(0.0)
     assert late is not None
-    kept = [m.data["message"] for m in late if m.event == "event"]
-    assert kept == [starting["message"], running["message"]]
+    assert [m.data for m in late if m.event == "event"] == after
+    return after
 
 
 def test_the_old_runs_last_event_heard_after_its_service_went_is_not_the_new_runs() -> None:
@@ -449,13 +453,7 @@ def test_the_old_runs_last_event_heard_after_its_service_went_is_not_the_new_run
     hub.add_event(starting)
     hub.add_event(running)
     hub.add_batch(rows(range(0, 4)), 0)  # the new run's cycles: a reset
-    got = page.get(0.0)
-    assert got is not None
-    after = [m for m in got[[m.event for m in got].index("reset") + 1 :] if m.event == "event"]
-    assert [m.data for m in after] == [starting, running]
-    late = hub.subscribe().get(0.0)
-    assert late is not None
-    assert [m.data for m in late if m.event == "event"] == [starting, running]
+    assert events_after_reset(hub, page) == [starting, running]
 
 
 def test_a_page_counts_what_it_was_shown_from_the_reset() -> None:

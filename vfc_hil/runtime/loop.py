@@ -167,7 +167,7 @@ class Timing:
     cpu_s: float = 0.0  # the process's CPU time over the cyclic phase, every thread's
     thread_cpu_s: float = 0.0  # of it, the loop's thread's (the rest: telemetry, watchdogs)
     spun_s: float = 0.0  # of it, the spins before the deadlines (the core burnt waiting)
-    spin_s: float | None = None  # the spin at the end of the cyclic phase (None: lockstep)
+    spin_s: float | None = None  # the spin once the drives were stopped (None: lockstep)
     spin_widened: int = 0  # late wake-ups that widened the adaptive spin at once (burst, stall)
 
 
@@ -640,9 +640,7 @@ class CyclicLoop:
             except BaseException as exc:  # every way out, a bug's too
                 ended = exc
             stopped_at = self.clock()
-            self._time_the_cycles(
-                stopped_at - t0, self.cpu_clock() - cpu0, self.thread_cpu_clock() - thread0
-            )
+            cpu, thread_cpu = self.cpu_clock() - cpu0, self.thread_cpu_clock() - thread0
             decided = st.cycle
             record, ended = self._controlled_stop(ended, st, t0)  # before anything else
             torque_off = self.clock()
@@ -659,6 +657,7 @@ class CyclicLoop:
                 with contextlib.suppress(LogFault):
                     self._log(*self._stop_row)
             self._last_status()
+            self._time_the_cycles(stopped_at - t0, cpu, thread_cpu)
             return self._result(ended, st, t0, stopped_at)
 
     def _time_the_cycles(self, loop_s: float, cpu_s: float, thread_cpu_s: float) -> None:
