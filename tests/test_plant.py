@@ -40,15 +40,21 @@ def test_energy_is_conserved_without_friction_or_torque() -> None:
     assert abs(p.energy() - e0) / e0 < 1e-6
 
 
-def test_friction_only_dissipates() -> None:
-    p = plant(coulomb=True)
+@pytest.mark.parametrize("shaped", [False, True], ids=["coulomb", "stribeck-sticking"])
+def test_friction_only_dissipates(shaped: bool) -> None:
+    """Free swinging from a moving state until it comes to rest: the energy never rises (with
+    stiction, the joints' stops and sticking included)."""
+    friction = DryFriction(stribeck=True, static_nm=(14.0, 3.5)) if shaped else DryFriction()
+    p = ArmPlant(PlantConfig(CICESE, True, CPR, T / 4, 0, friction), Q0)
     p.state = (0.3, 1.2, 0.5, -1.0)
     last = p.energy()
-    for _ in range(400):
+    for _ in range(2000):
         p.advance(T)
         now = p.energy()
         assert now <= last + 1e-9
         last = now
+    if shaped:
+        assert p.state[2:] == (0.0, 0.0)  # at rest, and held there exactly
 
 
 @pytest.mark.parametrize("arm", [CICESE, PELICAN], ids=["cicese", "pelican"])
@@ -186,8 +192,7 @@ def test_without_coulomb_friction_no_model_adds_any() -> None:
 
 def test_a_torque_between_coulomb_and_static_breaks_away_only_without_stribeck() -> None:
     """Joint 2 held against gravity plus 1.2 Fc: under Coulomb friction it slides, under
-    Stribeck friction (Fs = 1.5 Fc) it stays, but for the creep of a model without a stiction
-    state (it chatters about zero velocity: a few mrad/s here)."""
+    Stribeck friction (Fs = 1.5 Fc) it sticks: neither joint moves at all."""
     model = ArmModel(DRY)
     moved = {}
     for name, friction in (("coulomb", DryFriction()), ("stribeck", STRIBECK)):
@@ -198,8 +203,88 @@ def test_a_torque_between_coulomb_and_static_breaks_away_only_without_stribeck()
         for _ in range(400):
             p.advance(T)
         moved[name] = abs(p.state[1] - q2)
+        if name == "stribeck":
+            assert p.state == (q1, q2, 0.0, 0.0)
     assert moved["coulomb"] > 1.0
-    assert moved["stribeck"] < 0.01
+
+
+# The box's worst dry friction on joint 2 (configs/robustness-box.yaml): Coulomb x3, static
+# 2.5 x that, vs 0.05 rad/s, inertias x1.6. Chattering about zero velocity without a stiction
+# state, this joint broke away at 79 % of Fs and crept 5 mrad before it.
+BOX_ARM = dataclasses.replace(
+    CICESE, coulomb_friction_nm=(21.51, 5.202), inertia_kgm2=(2.0256, 0.1488)
+)
+BOX_FRICTION = DryFriction(
+    stribeck=True, static_nm=(53.775, 13.005), stribeck_velocity_rad_s=(0.05, 0.05)
+)
+
+
+@pytest.mark.parametrize("substeps", [4, 64])
+def test_a_joint_breaks_away_at_its_static_level_whatever_the_sub_step(substeps: int) -> None:
+    """Joint 2's torque beyond gravity ramped by 0.01 N m a period from 12.5 N m: not a count
+    of motion (of either joint) until it passes Fs, then it goes."""
+    p = ArmPlant(PlantConfig(BOX_ARM, True, CPR, T / substeps, 0, BOX_FRICTION), Q0)
+    g1, g2 = ArmModel(BOX_ARM).gravity(*Q0)
+    start = p.state
+    extra = 12.5
+    while p.state == start and extra < 14.0:
+        extra += 0.01
+        p.command((g1, g2 + extra))
+        p.advance(T)
+    assert extra == pytest.approx(13.005, abs=0.011)
+    assert p.state[0] == start[0]  # joint 1 held by its own static level against the reaction
+
+
+def test_a_sliding_joint_that_comes_to_rest_sticks_there() -> None:
+    """Joint 2 set turning at 0.5 rad/s under the gravity hold alone: friction stops it, and from
+    then on its velocity is exactly zero and its angle does not change (no chatter)."""
+    p = ArmPlant(PlantConfig(BOX_ARM, True, CPR, T / 4, 0, BOX_FRICTION), Q0)
+    g = ArmModel(BOX_ARM).gravity(*Q0)
+    p.state = (Q0[0], Q0[1], 0.0, 0.5)
+    p.command(g)
+    stopped_at = None
+    for k in range(200):
+        p.advance(T)
+        if p.state[3] == 0.0 and stopped_at is None:
+            stopped_at = k, p.state
+        if stopped_at is not None:
+            assert p.state[1:] == (stopped_at[1][1], 0.0, 0.0)
+    assert stopped_at is not None
+    assert stopped_at[0] < 100
+    assert p.state[1] > Q0[1]  # it turned the way it was going before it stopped
+
+
+@pytest.mark.parametrize(("static_nm", "holds"), [(1000.0, True), (1e-3, False)])
+def test_a_stuck_joint_holds_against_the_other_joints_motion_within_its_level(
+    static_nm: float, holds: bool
+) -> None:
+    """Joint 1 driven 20 N m beyond its friction and gravity while joint 2 is at rest under its
+    gravity hold: the coupling's reaction is held by a large static level and not by a tiny one."""
+    arm = dataclasses.replace(CICESE, coulomb_friction_nm=(1e-3, 1e-3))
+    friction = DryFriction(stribeck=True, static_nm=(1e-3, static_nm))
+    p = ArmPlant(PlantConfig(arm, True, CPR, T / 4, 0, friction), Q0)
+    g1, g2 = ArmModel(arm).gravity(*Q0)
+    p.command((g1 + 20.0, g2))
+    for _ in range(40):
+        p.advance(T)
+    assert p.state[0] > Q0[0] + 0.01
+    assert (p.state[1] == Q0[1]) is holds
+
+
+def test_while_both_joints_slide_the_stiction_model_integrates_as_the_relay_does() -> None:
+    """A shaped friction equal to Coulomb's (Stribeck with Fs = Fc), both joints moving and not
+    reversing: the stick-slip integration follows the plain one's trajectory."""
+    shaped = dry_plant(DryFriction(stribeck=True, static_nm=(4.0, 1.0)))
+    plain = dry_plant(DryFriction())
+    for p in (shaped, plain):
+        p.state = (Q0[0], Q0[1], 0.8, -0.6)
+        p.command((30.0, -2.0))
+    for _ in range(40):
+        shaped.advance(T)
+        plain.advance(T)
+        assert shaped.state[2] > 0.0
+        assert shaped.state[3] < 0.0
+    assert shaped.state == pytest.approx(plain.state, rel=1e-12, abs=1e-12)
 
 
 # --- actuation delay -----------------------------------------------------------------------

@@ -12,11 +12,14 @@ disabled: its velocity is zero, and the other joint moves alone (the held joint'
 the brake's). The offline loop holds none.
 
 Dry friction: Fc sign(qd) with sign(0) = 0 (Coulomb), or (Fc + (Fs - Fc) exp(-(qd/vs)^2))
-sign(qd) (Stribeck), either times 1 + r sin(n q + phase) (position ripple), evaluated at every
-RK4 stage. There is no stiction state: a joint whose net torque stays below the friction does
-not stick exactly but chatters about zero velocity with an amplitude of about Fc h / M (h the
-sub-step), a few mrad/s here, whose mean friction balances the applied torque as static
-friction would.
+sign(qd) (Stribeck), either times 1 + r sin(n q + phase) (position ripple). Coulomb's constant
+level is evaluated at every RK4 stage with no stiction state: a joint whose net torque stays
+below it chatters about zero velocity with an amplitude of about Fc h / M (h the sub-step), a
+few mrad/s, whose mean friction balances the applied torque as static friction would. A shaped
+level does not average so: at those speeds a Stribeck level is already below Fs (a joint broke
+away at 79 % of Fs and crept 5 mrad before it, with 4 sub-steps at 400 Hz). A shaped friction
+therefore sticks (`_advance_stick_slip`): a joint at rest stays at rest while the torque that
+holds it is within its static level, and a moving joint that reaches zero velocity stops there.
 """
 
 from __future__ import annotations
@@ -238,6 +241,9 @@ class ArmPlant:
         """Integrate over dt under the held torque, in equal RK4 sub-steps of at most the max."""
         if dt <= 0.0:
             return
+        if self._shaped:
+            self._advance_stick_slip(dt)
+            return
         if any(self._brakes):
             self._advance_braked(dt)
             return
@@ -263,6 +269,105 @@ class ArmPlant:
             w2 += h6 * (a12 + 2.0 * a22 + 2.0 * a32 + a42)
         self.state = (q1, q2, w1, w2)
         self.time_s += dt
+
+    def _advance_stick_slip(self, dt: float) -> None:
+        """`advance` with stiction: each sub-step first decides which joints stick (at rest, held
+        within the static level, or braked) and which slide (with the friction's sign fixed for
+        the sub-step: the velocity's, or the way the joint breaks away), then integrates by RK4
+        with the held joints at rest; a sliding joint whose velocity changed sign stops."""
+        n = max(1, math.ceil(dt / self.config.max_substep_s - 1e-9))
+        h = dt / n
+        q1, q2, w1, w2 = self.state
+        for _ in range(n):
+            held, signs = self._stick_or_slide(q1, q2, w1, w2)
+            acc = self._held_acceleration
+            k11, k12 = acc(q1, q2, w1, w2, held, signs)
+            v21, v22 = w1 + 0.5 * h * k11, w2 + 0.5 * h * k12
+            k21, k22 = acc(q1 + 0.5 * h * w1, q2 + 0.5 * h * w2, v21, v22, held, signs)
+            v31, v32 = w1 + 0.5 * h * k21, w2 + 0.5 * h * k22
+            k31, k32 = acc(q1 + 0.5 * h * v21, q2 + 0.5 * h * v22, v31, v32, held, signs)
+            v41, v42 = w1 + h * k31, w2 + h * k32
+            k41, k42 = acc(q1 + h * v31, q2 + h * v32, v41, v42, held, signs)
+            q1 += h / 6.0 * (w1 + 2.0 * v21 + 2.0 * v31 + v41)
+            q2 += h / 6.0 * (w2 + 2.0 * v22 + 2.0 * v32 + v42)
+            w1 += h / 6.0 * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
+            w2 += h / 6.0 * (k12 + 2.0 * k22 + 2.0 * k32 + k42)
+            # A velocity that crossed zero within the sub-step stops there; the next one decides.
+            if w1 * signs[0] < 0.0:
+                w1 = 0.0
+            if w2 * signs[1] < 0.0:
+                w2 = 0.0
+        self.state = (q1, q2, w1, w2)
+        self.time_s += dt
+
+    def _stick_or_slide(
+        self, q1: float, q2: float, w1: float, w2: float
+    ) -> tuple[tuple[bool, bool], tuple[float, float]]:
+        """Which joints are held over the next sub-step, and the friction's sign of each that
+        slides (0 for a held one). A joint at rest stays while the torque that holds it at rest,
+        the sliding joint's motion given, is within its static level; else, the one beyond it
+        most first, it breaks away the way that torque pushes."""
+        signs = [float((w1 > 0.0) - (w1 < 0.0)), float((w2 > 0.0) - (w2 < 0.0))]
+        held = [not signs[0], not signs[1]]  # a braked joint's velocity is zero
+        if not (held[0] or held[1]):
+            return (False, False), (signs[0], signs[1])
+        r = self._residual_without_dry(q1, q2, w1, w2)
+        f = self.dry_levels(q1, q2, w1, w2)
+        m12 = self._d + self._b * math.cos(q2)
+        for _ in range(2):
+            a1, a2 = self._solve(q2, r[0] - f[0] * signs[0], r[1] - f[1] * signs[1], held)
+            need = (r[0] - m12 * a2, r[1] - m12 * a1)  # a held joint's own acceleration is 0
+            excess = [
+                abs(need[j]) - f[j] if held[j] and not self._brakes[j] else -math.inf
+                for j in (0, 1)
+            ]
+            j = 0 if excess[0] >= excess[1] else 1
+            if excess[j] <= 0.0:
+                break
+            held[j] = False
+            signs[j] = float((need[j] > 0.0) - (need[j] < 0.0))
+        return (held[0], held[1]), (signs[0], signs[1])
+
+    def _held_acceleration(
+        self,
+        q1: float,
+        q2: float,
+        w1: float,
+        w2: float,
+        held: tuple[bool, bool],
+        signs: tuple[float, float],
+    ) -> tuple[float, float]:
+        """The accelerations at this RK4 stage: the held joints' zero, the sliding ones' with
+        their friction's level at this state and its sign fixed for the sub-step."""
+        r1, r2 = self._residual_without_dry(q1, q2, w1, w2)
+        f1, f2 = self.dry_levels(q1, q2, w1, w2)
+        return self._solve(q2, r1 - f1 * signs[0], r2 - f2 * signs[1], held)
+
+    def _residual_without_dry(
+        self, q1: float, q2: float, w1: float, w2: float
+    ) -> tuple[float, float]:
+        """tau - c(q, qd) - g(q) - Fv qd per joint: what the dry friction holds or gives way to."""
+        h = self._b * math.sin(q2)
+        g12 = self._g2 * math.sin(q1 + q2)
+        t1, t2 = self._tau
+        r1 = t1 + h * (2.0 * w1 * w2 + w2 * w2) - self._g1 * math.sin(q1) - g12 - self._fv1 * w1
+        r2 = t2 - h * w1 * w1 - g12 - self._fv2 * w2
+        return r1, r2
+
+    def _solve(
+        self, q2: float, r1: float, r2: float, held: tuple[bool, bool] | list[bool]
+    ) -> tuple[float, float]:
+        """M(q)^-1 r with the held joints' accelerations zero (their reaction is the friction's
+        or the brake's)."""
+        c2 = math.cos(q2)
+        if held[0]:
+            return 0.0, (0.0 if held[1] else r2 / self._d)
+        m11 = self._a + 2.0 * self._b * c2
+        if held[1]:
+            return r1 / m11, 0.0
+        m12 = self._d + self._b * c2
+        det = m11 * self._d - m12 * m12
+        return (self._d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     def _advance_braked(self, dt: float) -> None:
         """`advance` with a joint held: the free one alone, RK4 on its own (q, w); both held:
