@@ -7,10 +7,12 @@
 # level, the error of the model's gravity parameters th4, th5 and a dry friction level by joint
 # position (ripple) on line (estimates.csv). The integrators hold what a limit cut
 # (controller.anti_windup) and the velocity comes from an observer (controller.velocity).
-# The recommended option: 0.04 mm nominal, 0.41 mm at the robustness suite's worst (vfc-hil
-# sweep --suite robustness --config arm-robust), and every plant of the box of plants completes
-# (vfc-hil sweep --suite robustness-box --config arm-robust --duration 45 --set
-# run.steady_state_from_s=15: median 0.86 mm, worst 13.9 mm; docs/results.md, The box of plants).
+# The recommended option: 0.04 mm nominal, 0.55 mm and 2.65 mm at the robustness suite's two
+# cases with Stribeck friction, under 0.25 mm in the others (vfc-hil sweep --suite robustness
+# --config arm-robust); over the box of plants (vfc-hil sweep --suite robustness-box --config
+# arm-robust --duration 45 --set run.steady_state_from_s=15) median 1.37 mm, where joints stick
+# and slip up to 97 mm, and the four plants whose joint 2 its torque limit cannot break away
+# stop (docs/results.md, The box of plants; arm-robust-2khz.yaml holds stick-slip better).
 #
 #   vfc-hil simulate --config arm-robust.yaml
 #   vfc-hil run --config arm-robust.yaml --lockstep
@@ -33,11 +35,12 @@ controller:
                              # of actuation delay once it adapts (docs/model.md)
   friction_compensation: adaptive
   anti_windup: true          # what a limit cut is not integrated or adapted to: without, the
-                             # stiff inner loop wound up on 29 of the box's 97 plants and stopped
+                             # stiff inner loop wound up on 42 of the box's 97 plants and stopped
                              # (docs/model.md, Integrators that know the limits)
   velocity:
     estimator: observer      # the velocity from an observer driven by the commanded acceleration:
-    bandwidth_rad_s: [250, 250]  # with the anti-windup, every plant of the box completes; a
+    bandwidth_rad_s: [250, 250]  # with the anti-windup, every plant of the box the arm can move
+                             # completes (docs/model.md, Integrators that know the limits); a
                              # coarser encoder gets less by noise_rad_s (docs/model.md, The velocity)
   inverse_dynamics:
     kp: [2000, 2000]

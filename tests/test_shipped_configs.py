@@ -35,6 +35,8 @@ FIRST_LINES = [
     ("arm-passive-observer", "The paper's experiment with passive velocity field control and a "
      "momentum observer"),
     ("arm-robust", "The paper's experiment made robust: for an arm that is not the model"),
+    ("arm-robust-2khz", "arm-robust.yaml at 2 kHz with a stiffer velocity loop: for an arm whose "
+     "friction sticks and slips"),
     ("arm-socketcan", "arm.yaml over SocketCAN (vcan0), the simulated arm in its own process "
      "(firmware-sim)"),
     ("ellipse", "The paper's task on an ellipse turned 30 degrees, CICESE arm on an in-process "

@@ -241,6 +241,9 @@ class ArmPlant:
         """Integrate over dt under the held torque, in equal RK4 sub-steps of at most the max."""
         if dt <= 0.0:
             return
+        if all(self._brakes):
+            self.time_s += dt  # nothing moves
+            return
         if self._shaped:
             self._advance_stick_slip(dt)
             return
@@ -370,11 +373,8 @@ class ArmPlant:
         return (self._d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     def _advance_braked(self, dt: float) -> None:
-        """`advance` with a joint held: the free one alone, RK4 on its own (q, w); both held:
-        nothing moves."""
+        """`advance` with one joint held: the free one alone, RK4 on its own (q, w)."""
         self.time_s += dt
-        if all(self._brakes):
-            return
         free = 0 if self._brakes[1] else 1
         n = max(1, math.ceil(dt / self.config.max_substep_s - 1e-9))
         h = dt / n
