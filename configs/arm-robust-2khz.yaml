@@ -12,9 +12,9 @@
 # step bound's rate are a fifth of 400 Hz's in time: they, with the stiffer loop, are what the
 # faster loop buys. Over the box of plants (vfc-hil sweep --suite robustness-box --config
 # arm-robust-2khz --duration 45 --set run.steady_state_from_s=15): 0.02 mm nominal, median
-# 0.45 mm (arm-robust's 1.37), the worst completed 3.94 mm (97), and the four plants whose joint
-# 2 its torque limit cannot break away stop; with encoders of 16,000 counts a revolution 1.12 mm
-# (arm-robust's 0.60): the stiffer loop passes their counts' noise on (docs/results.md).
+# 0.39 mm (arm-robust's 1.37), the worst completed 2.76 mm (97), and the four plants whose joint
+# 2 its torque limit cannot break away stop; the robustness suite's worst 0.58 mm (combined)
+# (docs/results.md).
 #
 #   vfc-hil simulate --config arm-robust-2khz.yaml
 #   vfc-hil run --config arm-robust-2khz.yaml --lockstep
@@ -44,6 +44,8 @@ controller:
     estimator: observer      # the velocity from an observer driven by the commanded acceleration:
     bandwidth_rad_s: [1000, 1000]  # omega_o T 0.5; a coarser encoder gets less by noise_rad_s
                              # (docs/model.md, The velocity)
+    noise_rad_s: 0.005       # half the default: the stiffer loop passes the counts' noise on
+                             # (16,000 counts a revolution: 1.12 mm with 0.01, 0.37 with this)
   inverse_dynamics:
     kp: [2000, 2000]
     kv: [20, 20]
