@@ -8,9 +8,10 @@
 # loop takes kv 400 (arm-robust's 100) and the velocity observer 1000 rad/s (250). What a period
 # of 0.5 ms needs, as configs/arm-2khz.yaml says: the feedback deadline 0.4 ms, the SYNC send
 # tolerance 0.2 ms, the embedded arm one RK4 step a period. The drives apply a torque at the next
-# cycle and limits.torque_step_nm bounds a cycle's step, so both the actuation delay and the
-# step bound's rate are a fifth of 400 Hz's in time: they, with the stiffer loop, are what the
-# faster loop buys. Over the box of plants (vfc-hil sweep --suite robustness-box --config
+# cycle and limits.torque_step_nm bounds a cycle's step, so the actuation delay is a fifth of
+# 400 Hz's in time and the torque may change five times as fast: those, with the stiffer loop,
+# are what the faster loop buys. In real time 2 kHz takes a computer that keeps it (on this
+# project's 2-core test machine, 0.5 to 4 % of the cycles missed). Over the box of plants (vfc-hil sweep --suite robustness-box --config
 # arm-robust-2khz --duration 45 --set run.steady_state_from_s=15): 0.02 mm nominal, median
 # 0.39 mm (arm-robust's 1.37), the worst completed 2.76 mm (97), and the four plants whose joint
 # 2 its torque limit cannot break away stop; the robustness suite's worst 0.58 mm (combined)
