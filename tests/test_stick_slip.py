@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import CONFIGS
+from tests.test_run import SHORT, assert_lockstep_equals_simulate
 from vfc_hil.cli.main import main
 from vfc_hil.rundir.truth import read_truth
 
@@ -86,3 +87,13 @@ def test_at_400_hz_joint_2_sticks_and_slips_and_at_2_khz_the_stiffer_loop_holds_
 def test_the_2_khz_option_keeps_the_nominal_target(runs: dict[str, Path]) -> None:
     """The box issue's nominal target, 0.05 mm, on the controller's own plant."""
     assert _summary(runs["2khz-nominal"])["contour_error_m"]["peak_abs_ss"] < 0.05e-3
+
+
+def test_lockstep_run_with_a_sticking_plant_equals_simulate(tmp_path: Path) -> None:
+    """The embedded arm sticks as `simulate`'s does: the same samples over the bus, bit for bit,
+    from a start where joint 2 stands still under its static level before it breaks away."""
+    sets = ("controller.kind=two_loop", "controller.friction_compensation=adaptive", *STRIBECK)
+    args = tuple(a for item in sets for a in ("--set", item)) + SHORT
+    _, sim_dir = assert_lockstep_equals_simulate(tmp_path, *args)
+    truth = read_truth(sim_dir / "truth.csv")
+    assert np.count_nonzero(truth["qd2"] == 0.0) >= 50  # stuck for over 0.1 s (measured: 101)
