@@ -375,3 +375,26 @@ def test_a_braked_joint_holds_and_the_free_one_falls_alone() -> None:
     assert w1 != 0.0
     plant.set_brakes((True, True))
     assert plant.state[2:] == (0.0, 0.0)  # a brake stops its joint at once
+
+
+def test_with_a_sticking_friction_a_braked_joint_holds_and_the_free_one_moves_alone() -> None:
+    """The stick-slip integration keeps the brakes: joint 1 braked keeps its angle exactly though
+    its gravity (about 27 N m) is beyond its static level (14), while joint 2, its gravity beyond
+    its own, falls; both braked, nothing moves."""
+    arm = dataclasses.replace(CICESE, coulomb_friction_nm=(7.17, 0.5))
+    friction = DryFriction(stribeck=True, static_nm=(14.0, 0.8))
+    p = ArmPlant(PlantConfig(arm, True, CPR, T / 4, 0, friction), Q0)
+    p.set_brakes((True, False))
+    for _ in range(40):
+        p.advance(T)
+    q1, q2, w1, w2 = p.state
+    assert (q1, w1) == (Q0[0], 0.0)
+    assert q2 != Q0[1]
+    assert w2 != 0.0
+    p.set_brakes((False, False))
+    p.advance(T)
+    assert p.state[0] != Q0[0]  # released, joint 1 breaks away: the brake was what held it
+    p.set_brakes((True, True))
+    held = p.state
+    p.advance(0.1)
+    assert p.state == held

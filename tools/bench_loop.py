@@ -65,7 +65,6 @@ PATIENT_DRIVES = ("odrive.watchdog_timeout_s=2", "mit.can_timeout_s=2")
 STEAL_FIELD = 7  # /proc/stat cpu line: user nice system idle iowait irq softirq steal
 WARNED: set[str] = set()  # warnings of the runs, each printed once
 DEFAULT_PRIORITY = 50  # SCHED_FIFO: the kernel's threaded interrupt handlers' level, below 99
-BUS_LIMIT_HZ = 2000  # two drives, 1 Mbit/s classic CAN: ~450 bit times per cycle
 BITRATE = 1_000_000  # classic CAN's highest
 # A classic frame with an 11-bit id: 44 bits and 8 a data byte, 3 of interframe space, and at
 # most one stuff bit for every 4 of the 34 + 8 n that are stuffed (the worst case).
@@ -365,7 +364,7 @@ def main() -> int:
     ok = True
     prio = args.priority or "off"
     print(f"real time, embedded simulated arm, {args.duration:g} s per rate, "
-          f"SCHED_FIFO priority {prio}; bus limit ~{BUS_LIMIT_HZ} Hz")  # fmt: skip
+          f"SCHED_FIFO priority {prio}; each protocol's bus limit from its frames")  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         for config in args.config or CONFIGS:
             print(f"{config}:")

@@ -314,7 +314,7 @@ class ArmPlant:
         held = [not signs[0], not signs[1]]  # a braked joint's velocity is zero
         if not (held[0] or held[1]):
             return (False, False), (signs[0], signs[1])
-        r = self._residual_without_dry(q1, q2, w1, w2)
+        r = self._residual_without_dry(q1, q2, w1, w2, self._tau)
         f = self.dry_levels(q1, q2, w1, w2)
         m12 = self._d + self._b * math.cos(q2)
         for _ in range(2):
@@ -342,17 +342,17 @@ class ArmPlant:
     ) -> tuple[float, float]:
         """The accelerations at this RK4 stage: the held joints' zero, the sliding ones' with
         their friction's level at this state and its sign fixed for the sub-step."""
-        r1, r2 = self._residual_without_dry(q1, q2, w1, w2)
+        r1, r2 = self._residual_without_dry(q1, q2, w1, w2, self._tau)
         f1, f2 = self.dry_levels(q1, q2, w1, w2)
         return self._solve(q2, r1 - f1 * signs[0], r2 - f2 * signs[1], held)
 
     def _residual_without_dry(
-        self, q1: float, q2: float, w1: float, w2: float
+        self, q1: float, q2: float, w1: float, w2: float, tau: tuple[float, float]
     ) -> tuple[float, float]:
         """tau - c(q, qd) - g(q) - Fv qd per joint: what the dry friction holds or gives way to."""
         h = self._b * math.sin(q2)
         g12 = self._g2 * math.sin(q1 + q2)
-        t1, t2 = self._tau
+        t1, t2 = tau
         r1 = t1 + h * (2.0 * w1 * w2 + w2 * w2) - self._g1 * math.sin(q1) - g12 - self._fv1 * w1
         r2 = t2 - h * w1 * w1 - g12 - self._fv2 * w2
         return r1, r2
@@ -408,14 +408,13 @@ class ArmPlant:
     def _residual(
         self, q1: float, q2: float, w1: float, w2: float, tau: tuple[float, float]
     ) -> tuple[float, float]:
-        """tau - c(q, qd) - g(q) - f(qd) per joint (the right side `acceleration` inverts M of)."""
-        h = self._b * math.sin(q2)
-        g12 = self._g2 * math.sin(q1 + q2)
-        fc1, fc2 = self.dry_levels(q1, q2, w1, w2) if self._shaped else (self._fc1, self._fc2)
-        r1 = (tau[0] + h * (2.0 * w1 * w2 + w2 * w2) - self._g1 * math.sin(q1) - g12
-              - self._fv1 * w1 - fc1 * ((w1 > 0.0) - (w1 < 0.0)))  # fmt: skip
-        r2 = tau[1] - h * w1 * w1 - g12 - self._fv2 * w2 - fc2 * ((w2 > 0.0) - (w2 < 0.0))
-        return r1, r2
+        """tau - c(q, qd) - g(q) - f(qd) per joint, the Coulomb level's relay (sign(0) = 0): the
+        braked integration's; a shaped friction's is `_held_acceleration`'s."""
+        r1, r2 = self._residual_without_dry(q1, q2, w1, w2, tau)
+        return (
+            r1 - self._fc1 * ((w1 > 0.0) - (w1 < 0.0)),
+            r2 - self._fc2 * ((w2 > 0.0) - (w2 < 0.0)),
+        )
 
     def energy(self) -> float:
         """Kinetic plus potential energy (zero with both links hanging down at rest)."""
